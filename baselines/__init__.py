@@ -1,0 +1,1 @@
+"""Baseline competitors: the greedy scheduler GRD (and, later, learned baselines)."""

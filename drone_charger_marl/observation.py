@@ -1,0 +1,91 @@
+"""The observation vector (the paper's state), updated in place each stage.
+
+Layout (float32, every agent sees the same vector; ``A`` = area size, ``T`` =
+TIME_SCALE_PER_POI * (n + 1), ``tau_s`` = max tau_max choice, ``chg_s`` = capacity/gamma_c):
+
+==========  =====  ==============================================================
+block       size   features
+==========  =====  ==============================================================
+drone       10     x/A, y/A, energy/capacity, clock/T, PoIs done/n, next target
+                   x/A, y/A (p_{i+1} or the depot), speed/25, gamma_f, gamma_o
+charger     6      x/A, y/A of c_j (where it is or is heading), free time/T,
+                   max(0, free time - drone clock)/T, speed/10, gamma_c/6
+PoIs        5 n    per PoI in order: x/A, y/A, tau_min/tau_s, tau_max/tau_s,
+                   assigned tau/tau_s (0 until observed)
+charging    3 m    per point (depot first): x/A, y/A, total charging time there/chg_s
+==========  =====  ==============================================================
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from gymnasium import spaces
+
+from drone_charger_marl import constants as C
+from drone_charger_marl.simulator import Simulator
+from drone_charger_marl.spaces import CLOCK_HIGH
+
+DRONE_SIZE = 10
+CHARGER_SIZE = 6
+POI_SIZE = 5
+CP_SIZE = 3
+
+
+def observation_size(n: int, m: int) -> int:
+    return DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n + CP_SIZE * m
+
+
+def observation_space(n: int, m: int) -> spaces.Box:
+    size = observation_size(n, m)
+    high = np.full(size, 1.0, dtype=np.float32)
+    high[[3, DRONE_SIZE + 2, DRONE_SIZE + 3]] = CLOCK_HIGH
+    high[[7, 8, 9, DRONE_SIZE + 4, DRONE_SIZE + 5]] = 10.0  # parameter ratios
+    cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
+    high[cp0 + 2 :: CP_SIZE] = CLOCK_HIGH  # charging time summed over visits
+    return spaces.Box(np.zeros(size, dtype=np.float32), high, dtype=np.float32)
+
+
+class ObservationEncoder:
+    """Keeps one observation vector and rewrites only what a stage changed."""
+
+    def __init__(self, sim: Simulator) -> None:
+        self.sim = sim
+        d = sim.deployment
+        p = d.params
+        n, m = d.n, d.m
+        self.area = p.area_size
+        self.time_scale = C.TIME_SCALE_PER_POI * (n + 1)
+        self.tau_scale = max(p.tau_max_choices)
+        self.charge_scale = p.max_charge_time
+        self.poi0 = DRONE_SIZE + CHARGER_SIZE
+        self.cp0 = self.poi0 + POI_SIZE * n
+        base = np.zeros(observation_size(n, m), dtype=np.float32)
+        base[7:10] = (p.drone_speed / C.DRONE_SPEED, p.gamma_f / C.GAMMA_F, p.gamma_o / C.GAMMA_O)
+        base[DRONE_SIZE + 4 : DRONE_SIZE + 6] = (p.charger_speed / C.CHARGER_SPEED, p.gamma_c / C.GAMMA_C)
+        pois = base[self.poi0 : self.cp0].reshape(n, POI_SIZE)
+        pois[:, :2] = d.poi_xy / self.area
+        pois[:, 2] = d.tau_min / self.tau_scale
+        pois[:, 3] = d.tau_max / self.tau_scale
+        cps = base[self.cp0 :].reshape(m, CP_SIZE)
+        cps[:, :2] = d.cp_xy / self.area
+        self.base = base
+        self.xy = (sim.nodes_xy / self.area).tolist()
+        self.vec = base.copy()
+
+    def reset(self) -> np.ndarray:
+        self.vec[:] = self.base
+        return self.update()
+
+    def update(self) -> np.ndarray:
+        """Refresh the dynamic entries from the simulator; returns the live vector."""
+        s, v = self.sim, self.vec
+        ts = self.time_scale
+        x, y = self.xy[s.pos]
+        nx, ny = self.xy[s.next_node()]
+        cx, cy = self.xy[s.cp]
+        v[0:7] = (x, y, s.energy / s.capacity, s.t_d / ts, s.done / s.n, nx, ny)
+        v[DRONE_SIZE : DRONE_SIZE + 4] = (cx, cy, s.t_c / ts, max(0.0, s.t_c - s.t_d) / ts)
+        if s.done:
+            v[self.poi0 + POI_SIZE * (s.done - 1) + 4] = s.tau_assigned[s.done - 1] / self.tau_scale
+        v[self.cp0 + CP_SIZE * s.cp + 2] = s.cp_charge[s.cp] / self.charge_scale
+        return v

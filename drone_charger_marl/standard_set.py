@@ -1,0 +1,143 @@
+"""The standard deployment set: 8 scenarios x (100 train + 50 test), shipped as data.
+
+Seeds: deployment k of (scenario s, split p) uses
+``seed = 100_000 * (1 + SCENARIOS.index(s)) + 10_000 * SPLITS.index(p) + k``;
+its id is ``f"{s}/{p}/{k:03d}"``. The shipped files are the standard; ``build_split``
+regenerates them exactly (``python -m drone_charger_marl.standard_set --check``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib.resources
+import json
+import pathlib
+import sys
+from typing import Any
+
+from drone_charger_marl import constants as C
+from drone_charger_marl.deployment import Deployment
+from drone_charger_marl.errors import DeploymentError, UnknownNameError
+from drone_charger_marl.generation import generate_deployment
+
+DATA_PACKAGE = "drone_charger_marl.data"
+
+
+def check_scenario(scenario: str) -> str:
+    if scenario not in C.SCENARIO_SIZES:
+        raise UnknownNameError(f"scenario ({scenario!r}) is not one of {list(C.SCENARIOS)}.")
+    return scenario
+
+
+def check_split(split: str) -> str:
+    if split not in C.SPLIT_SIZES:
+        raise UnknownNameError(f"split ({split!r}) is not one of {list(C.SPLITS)}.")
+    return split
+
+
+def deployment_seed(scenario: str, split: str, index: int) -> int:
+    """The documented seed of deployment ``index`` of (scenario, split)."""
+    check_scenario(scenario)
+    check_split(split)
+    return 100_000 * (1 + C.SCENARIOS.index(scenario)) + 10_000 * C.SPLITS.index(split) + index
+
+
+def deployment_id(scenario: str, split: str, index: int) -> str:
+    return f"{scenario}/{split}/{index:03d}"
+
+
+def build_split(scenario: str, split: str) -> list[Deployment]:
+    """Regenerate a split of the standard set from its seeds."""
+    kind, n, m = C.SCENARIO_SIZES[check_scenario(scenario)]
+    return [
+        generate_deployment(
+            kind,
+            n,
+            m,
+            deployment_seed(scenario, split, k),
+            deployment_id=deployment_id(scenario, split, k),
+            scenario=scenario,
+        )
+        for k in range(C.SPLIT_SIZES[check_split(split)])
+    ]
+
+
+def file_name(scenario: str, split: str) -> str:
+    return f"{scenario}_{split}.json"
+
+
+def dumps_split(deployments: list[Deployment]) -> str:
+    """The shipped text of a split: a JSON list, one deployment per line."""
+    return "[\n" + ",\n".join(json.dumps(d.to_dict()) for d in deployments) + "\n]\n"
+
+
+def parse_split(text: str, source: str) -> list[Deployment]:
+    try:
+        raw: Any = json.loads(text)
+    except json.JSONDecodeError as e:
+        raise DeploymentError(f"{source}: not valid JSON ({e}).") from e
+    if not isinstance(raw, list):
+        raise DeploymentError(f"{source}: must hold a JSON list of deployments, got {type(raw).__name__}.")
+    return [Deployment.from_dict(d, source=source) for d in raw]
+
+
+def load_deployment_file(path: str | pathlib.Path) -> list[Deployment]:
+    """Load and validate a deployment file (a JSON list in the shipped format)."""
+    path = pathlib.Path(path)
+    return parse_split(path.read_text(), str(path))
+
+
+@functools.lru_cache(maxsize=None)
+def _load_cached(scenario: str, split: str) -> tuple[Deployment, ...]:
+    name = file_name(scenario, split)
+    resource = importlib.resources.files(DATA_PACKAGE).joinpath(name)
+    return tuple(parse_split(resource.read_text(), f"{DATA_PACKAGE}/{name}"))
+
+
+def load_deployments(scenario: str, split: str = "test") -> list[Deployment]:
+    """The shipped standard deployments of (scenario, split), ids ``S/split/000`` ..."""
+    return list(_load_cached(check_scenario(scenario), check_split(split)))
+
+
+@functools.lru_cache(maxsize=None)
+def _index() -> dict[str, Deployment]:
+    return {d.id: d for s in C.SCENARIOS for p in C.SPLITS for d in _load_cached(s, p)}
+
+
+def get_deployment(deployment_id: str) -> Deployment:
+    """A standard deployment by its id, e.g. ``"SA1/test/007"``."""
+    try:
+        return _index()[deployment_id]
+    except KeyError:
+        raise UnknownNameError(
+            f"deployment ({deployment_id!r}) is not a standard deployment id "
+            "(format 'SA1/test/007': scenario/split/index)."
+        ) from None
+
+
+def data_dir() -> pathlib.Path:
+    return pathlib.Path(str(importlib.resources.files(DATA_PACKAGE)))
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--write", action="store_true", help="regenerate and write the data files")
+    parser.add_argument("--check", action="store_true", help="check the shipped files byte for byte")
+    args = parser.parse_args(argv)
+    bad = 0
+    for s in C.SCENARIOS:
+        for p in C.SPLITS:
+            text = dumps_split(build_split(s, p))
+            path = data_dir() / file_name(s, p)
+            if args.write:
+                path.write_text(text)
+            elif path.read_text() != text:
+                print(f"MISMATCH {path}")
+                bad += 1
+    print("ok" if not bad else f"{bad} files differ")
+    return 1 if bad else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
