@@ -1,0 +1,189 @@
+"""The paper's joint single-agent view (SPEC 7) and its two SB3-ready adapters.
+
+``JointEnv``: ``Tuple(Discrete(2m), Box(0, 10, (1,)))`` with a_dis = m * a + c_k; a_con is
+tau when a = 1 and tau~ when a = 0. Its ``action_masks()`` (and ``info["action_mask"]``)
+is over the 2m joint discrete actions: a charge action (a = 0, c_k) is allowed when the
+drone can reach c_k; an observe action (a = 1, any c_k) when observing is allowed.
+
+``DiscreteJointActions``: ``Discrete(2m * 3)``, index = 3 a_dis + t with times {4, 6, 8}
+(the paper's DQN adaptation). ``BoxJointActions``: ``Box(-1, 1, (2,))``, the first output
+evenly discretised into the 2m joint actions, the second mapped affinely onto the time
+range of the chosen action: [4, 8] for observation, [0, 10] for charging (the paper's
+TD3 adaptation).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+from gymnasium import spaces
+
+from drone_charger_marl import constants as C
+from drone_charger_marl.deployment import Deployment
+from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
+from drone_charger_marl.errors import InvalidActionError
+from drone_charger_marl.reward import RewardConfig
+from drone_charger_marl.spaces import hybrid_space, parse_hybrid
+
+
+def split_joint(a_dis: int, m: int) -> tuple[int, int]:
+    """a_dis = m * a + c_k -> (a, c_k)."""
+    return divmod(a_dis, m)
+
+
+def joint_mask(infos: dict[str, dict[str, Any]], m: int) -> np.ndarray:
+    """Mask over the 2m joint discrete actions from the two agents' masks."""
+    drone, charger = infos[DRONE]["action_mask"], infos[CHARGER]["action_mask"]
+    mask = np.empty(2 * m, dtype=np.int8)
+    mask[:m] = charger if drone[0] else 0
+    mask[m:] = drone[1]
+    return mask
+
+
+class JointEnv(gym.Env):
+    """One agent choosing the joint hybrid action of drone and charger (SPEC 7).
+
+    Observations, rewards, termination, truncation and metrics are those of
+    ``DroneChargerParallelEnv`` (shared reward, same state vector); ``info`` carries
+    ``action_mask`` over 2m, ``metrics`` at the end, and ``applied_action`` per agent.
+    Arguments as for the ParallelEnv (``deployment`` | ``scenario`` + ``split`` |
+    ``deployments``; ``reward``; ``reward_config``; ``render_mode``).
+    """
+
+    metadata = {"render_modes": ["human", "rgb_array", "ansi"], "render_fps": 2}
+
+    def __init__(
+        self,
+        deployment: Deployment | str | None = None,
+        scenario: str | None = None,
+        split: str = "train",
+        deployments: Sequence[Deployment] | None = None,
+        reward: str = "paper",
+        reward_config: RewardConfig | None = None,
+        render_mode: str | None = None,
+    ) -> None:
+        self.parallel = DroneChargerParallelEnv(
+            deployment=deployment,
+            scenario=scenario,
+            split=split,
+            deployments=deployments,
+            reward=reward,
+            reward_config=reward_config,
+            render_mode=render_mode,
+        )
+        self.render_mode = render_mode
+        self.m = self.parallel.m
+        self.n = self.parallel.n
+        params = self.parallel.deployments[0].params
+        self.time_high = max(max(params.tau_max_choices), params.max_charge_time)
+        self.observation_space = self.parallel.observation_space(DRONE)
+        self.action_space = hybrid_space(2 * self.m, 0.0, self.time_high)
+        self._mask = np.ones(2 * self.m, dtype=np.int8)
+
+    @property
+    def sim(self) -> Any:
+        return self.parallel.sim
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+        super().reset(seed=seed)
+        obs, infos = self.parallel.reset(seed=seed, options=options)
+        return obs[DRONE], self._info(infos)
+
+    def _info(self, infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
+        self._mask = joint_mask(infos, self.m)
+        info: dict[str, Any] = {"action_mask": self._mask.copy()}
+        d_info, c_info = infos[DRONE], infos[CHARGER]
+        if "applied_action" in d_info:
+            info["applied_action"] = {DRONE: d_info["applied_action"], CHARGER: c_info["applied_action"]}
+            info["case"] = d_info["case"]
+        if "metrics" in d_info:
+            info["metrics"] = d_info["metrics"]
+        return info
+
+    def to_parallel_actions(self, action: Any) -> dict[str, Any]:
+        a_dis, a_con = parse_hybrid(action, 2 * self.m, "joint")
+        a, ck = split_joint(a_dis, self.m)
+        if a == 1:
+            return {DRONE: (1, a_con), CHARGER: (ck, 0.0)}
+        return {DRONE: (0, 0.0), CHARGER: (ck, a_con)}
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        obs, rewards, terms, truncs, infos = self.parallel.step(self.to_parallel_actions(action))
+        return obs[DRONE], rewards[DRONE], terms[DRONE], truncs[DRONE], self._info(infos)
+
+    def action_masks(self) -> np.ndarray:
+        """Boolean mask over the 2m joint discrete actions (sb3-contrib MaskablePPO)."""
+        return self._mask.astype(bool)
+
+    def render(self) -> Any:
+        return self.parallel.render()
+
+    def close(self) -> None:
+        self.parallel.close()
+
+
+class DiscreteJointActions(gym.ActionWrapper):
+    """``Discrete(2m * len(times))``: joint discrete action x time from ``times``."""
+
+    def __init__(self, env: gym.Env, times: Sequence[float] = C.DQN_TIMES) -> None:
+        super().__init__(env)
+        self.times = tuple(float(t) for t in times)
+        if not self.times:
+            raise InvalidActionError("times must be non-empty.")
+        self.m = env.unwrapped.m
+        self.action_space = spaces.Discrete(2 * self.m * len(self.times))
+
+    def action(self, action: Any) -> tuple[int, np.ndarray]:
+        if isinstance(action, np.ndarray) and action.shape in ((), (1,)):
+            action = action.reshape(()).item()
+        if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
+            raise InvalidActionError(f"action ({action!r}) must be an integer in [0, {self.action_space.n}).")
+        if not 0 <= int(action) < self.action_space.n:
+            raise InvalidActionError(f"action ({action}) must be in [0, {self.action_space.n}).")
+        a_dis, t = divmod(int(action), len(self.times))
+        return a_dis, np.array([self.times[t]], dtype=np.float32)
+
+    def action_masks(self) -> np.ndarray:
+        return np.repeat(self.env.unwrapped.action_masks(), len(self.times))
+
+
+class BoxJointActions(gym.ActionWrapper):
+    """``Box(-1, 1, (2,))``: evenly discretised joint action, affinely mapped time."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        base = env.unwrapped
+        self.m = base.m
+        params = base.parallel.deployments[0].params
+        self.obs_range = (params.tau_min, max(params.tau_max_choices))
+        self.charge_range = (0.0, params.max_charge_time)
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def action(self, action: Any) -> tuple[int, np.ndarray]:
+        arr = np.asarray(action, dtype=np.float64)
+        if arr.shape != (2,):
+            raise InvalidActionError(f"action ({action!r}) must have shape (2,), got {arr.shape}.")
+        if not np.isfinite(arr).all():
+            raise InvalidActionError(f"action ({action!r}) must be finite.")
+        u = np.clip(arr, -1.0, 1.0)
+        k = 2 * self.m
+        a_dis = min(int((u[0] + 1.0) / 2.0 * k), k - 1)
+        lo, hi = self.obs_range if a_dis >= self.m else self.charge_range
+        return a_dis, np.array([lo + (u[1] + 1.0) / 2.0 * (hi - lo)], dtype=np.float32)
+
+    def action_masks(self) -> np.ndarray:
+        return self.env.unwrapped.action_masks()
+
+
+def make_joint_discrete(**kwargs: Any) -> DiscreteJointActions:
+    """Entry point of ``drone_charger_marl/JointDiscrete-v1`` (kwarg ``times`` optional)."""
+    times = kwargs.pop("times", C.DQN_TIMES)
+    return DiscreteJointActions(JointEnv(**kwargs), times=times)
+
+
+def make_joint_box(**kwargs: Any) -> BoxJointActions:
+    """Entry point of ``drone_charger_marl/JointBox-v1``."""
+    return BoxJointActions(JointEnv(**kwargs))

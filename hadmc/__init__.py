@@ -1,0 +1,1 @@
+"""HaDMC: the paper's hybrid-action decoder with mutual learning (see docs/hadmc.md)."""

@@ -1,0 +1,1 @@
+"""The leaderboard: competitors, evaluation protocol, verified submissions, tables."""
