@@ -1,0 +1,136 @@
+"""The ``dcmarl`` command line. Each subcommand is one ``cmd_*`` function plus one entry in
+``COMMANDS``; add new ones the same way."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from collections.abc import Callable
+
+from drone_charger_marl import constants as C
+from drone_charger_marl.errors import DroneChargerError
+
+
+def scenario_list(value: str) -> list[str]:
+    """``all`` or a comma-separated list of scenario names."""
+    if value == "all":
+        return list(C.SCENARIOS)
+    names = [v.strip() for v in value.split(",") if v.strip()]
+    bad = [v for v in names if v not in C.SCENARIO_SIZES]
+    if bad or not names:
+        raise argparse.ArgumentTypeError(f"scenario ({value!r}) must be 'all' or names from {list(C.SCENARIOS)}.")
+    return names
+
+
+# ----------------------------------------------------------------------------------- scenarios
+def add_scenarios(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--no-grd", action="store_true", help="skip running GRD for its mean objective")
+
+
+def cmd_scenarios(args: argparse.Namespace) -> int:
+    import numpy as np
+    from rich.console import Console
+    from rich.table import Table
+
+    from baselines.grd import GRDPolicy
+    from drone_charger_marl.episodes import run_episode
+    from drone_charger_marl.standard_set import load_deployments
+
+    table = Table(title=f"Standard deployment set (SPEC {C.SPEC_VERSION})")
+    for col in ("scenario", "type", "n", "m", "train", "test"):
+        table.add_column(col, justify="right")
+    if not args.no_grd:
+        table.add_column("GRD mean objective (test)", justify="right")
+        table.add_column("GRD failures (test)", justify="right")
+    for s in C.SCENARIOS:
+        kind, n, m = C.SCENARIO_SIZES[s]
+        row = [s, kind, str(n), str(m)] + [str(len(load_deployments(s, p))) for p in C.SPLITS]
+        if not args.no_grd:
+            metrics = [run_episode(GRDPolicy(), d).metrics for d in load_deployments(s, "test")]
+            row.append(f"{np.mean([x['objective'] for x in metrics]):.6f}")
+            row.append(str(sum(not x["success"] for x in metrics)))
+        table.add_row(*row)
+    Console().print(table)
+    return 0
+
+
+# ----------------------------------------------------------------------------------- evaluate
+def add_evaluate(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", help="registered competitor (GRD, ...)")
+    p.add_argument("--scenario", type=scenario_list, default=list(C.SCENARIOS), help="name(s) or 'all'")
+    p.add_argument("--split", choices=C.SPLITS, default="test")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--checkpoint", default=None, help="learned competitors: checkpoint to load")
+    p.add_argument("--budget", default=None, help="training budget name recorded in the submission")
+    p.add_argument("--out", required=True, help="submission JSON file to write")
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from leaderboard.submission import evaluate, write_submission
+
+    sub = evaluate(args.name, args.scenario, args.split, seed=args.seed, checkpoint=args.checkpoint,
+                   budget=args.budget)
+    write_submission(sub, args.out)
+    for res in sub["results"]:
+        objs = [e["metrics"]["objective"] for e in res["episodes"]]
+        ok = sum(e["metrics"]["success"] for e in res["episodes"])
+        print(f"{args.name} {res['scenario']}/{res['split']}: mean objective {np.mean(objs):.6f}, "
+              f"success {ok}/{len(objs)}")
+    print(f"wrote {args.out}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------- render
+def add_render(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--deployment", required=True, help="standard deployment id, e.g. SA1/test/000")
+    p.add_argument("--competitor", default="GRD", help="whose schedule to draw")
+    p.add_argument("--checkpoint", default=None)
+    p.add_argument("--out", required=True, help="PNG file to write")
+
+
+def cmd_render(args: argparse.Namespace) -> int:
+    from drone_charger_marl.env import DroneChargerParallelEnv
+    from drone_charger_marl.episodes import run_episode
+    from drone_charger_marl.render import save_map_png
+    from drone_charger_marl.standard_set import get_deployment
+    from leaderboard.competitors import get_competitor
+
+    d = get_deployment(args.deployment)
+    env = DroneChargerParallelEnv(deployment=d)
+    rec = run_episode(get_competitor(args.competitor).make_policy(d.scenario, args.checkpoint), d, env=env)
+    save_map_png(env.sim, args.out, title=f"{d.id} - {args.competitor}")
+    print(f"{args.competitor} on {d.id}: objective {rec.metrics['objective']:.6f}, "
+          f"success {rec.metrics['success']}; wrote {args.out}")
+    return 0
+
+
+COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int], str]] = {
+    "scenarios": (add_scenarios, cmd_scenarios, "table of the standard scenarios"),
+    "evaluate": (add_evaluate, cmd_evaluate, "run a competitor on a split, write a submission"),
+    "render": (add_render, cmd_render, "draw a deployment with a competitor's schedule to PNG"),
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="dcmarl", description="drone-charger-marl benchmark")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name, (add, run, help_text) in COMMANDS.items():
+        p = sub.add_parser(name, help=help_text, description=help_text)
+        add(p)
+        p.set_defaults(run=run)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except DroneChargerError as e:
+        print(f"dcmarl {args.command}: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
