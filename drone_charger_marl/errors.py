@@ -31,3 +31,15 @@ class UnknownNameError(DroneChargerError, KeyError, ValueError):
 
     def __str__(self) -> str:  # KeyError would quote the message
         return str(self.args[0]) if self.args else ""
+
+
+class SubmissionError(DroneChargerError, ValueError):
+    """A submission is refused: malformed, not reproduced by the replay, or a duplicate."""
+
+
+class CheckpointError(DroneChargerError, ValueError):
+    """A learned competitor has no checkpoint to act from (none given, none shipped)."""
+
+
+class CompetitorPluginError(DroneChargerError, TypeError):
+    """An entry point of the ``drone_charger_marl.competitors`` group does not give a Competitor."""

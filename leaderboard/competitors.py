@@ -1,26 +1,72 @@
-"""The competitor registry: a plain dict from name to a ``Competitor``.
+"""The competitor registry: a plain dict from name to a ``Competitor``, plus plugins.
 
-Every competitor shares one small interface; the leaderboard depends on nothing else.
+Every competitor shares one small interface (``Competitor``); the leaderboard depends on
+nothing else. Another package adds a competitor without forking by declaring an entry point
+in the group ``drone_charger_marl.competitors`` whose object is a ``Competitor`` (or a
+zero-argument callable returning one); see docs/protocol.md.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import importlib.metadata
+import pathlib
+import warnings
 from collections.abc import Callable
 from typing import Any
 
 from drone_charger_marl.episodes import Policy
-from drone_charger_marl.errors import UnknownNameError
+from drone_charger_marl.errors import CheckpointError, CompetitorPluginError, ConfigError, UnknownNameError
 
 KINDS = ("oracle", "heuristic", "learned")
+"""oracle: reads the whole deployment (e.g. OPT); heuristic: hand-written rules that may
+read the env state; learned: acts from observations with a trained checkpoint."""
+
+ENTRY_POINT_GROUP = "drone_charger_marl.competitors"
+
+
+@dataclasses.dataclass(frozen=True)
+class Budget:
+    """A named training budget, so that learned competitors are compared at equal cost."""
+
+    name: str
+    env_steps: int
+    """Environment steps (stages) of training, summed over every parallel env."""
+    description: str = ""
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError(f"budget name ({self.name!r}) must be a non-empty string.")
+        if isinstance(self.env_steps, bool) or not isinstance(self.env_steps, int) or self.env_steps <= 0:
+            raise ConfigError(f"budget env_steps ({self.env_steps!r}) must be a positive integer.")
+
+
+BUDGETS: dict[str, Budget] = {
+    "smoke": Budget("smoke", 2_000, "seconds on a laptop; checks that training runs end to end"),
+    "cpu": Budget("cpu", 200_000, "about an hour per cell on one CPU core"),
+    "paper": Budget("paper", 8_000_000, "the paper's training length (8e6 env steps)"),
+}
+
+
+def get_budget(name: str) -> Budget:
+    """The named budget; an unknown name lists the known ones."""
+    try:
+        return BUDGETS[name]
+    except KeyError:
+        raise UnknownNameError(f"budget ({name!r}) is not one of {list(BUDGETS)}.") from None
+
+
+TrainFn = Callable[[str, Budget, int, pathlib.Path], "str | pathlib.Path"]
+"""``train(scenario, budget, seed, out_dir) -> checkpoint path`` (train split only)."""
 
 
 @dataclasses.dataclass(frozen=True)
 class Competitor:
     """A named way to act on the two-agent env.
 
-    ``make_policy(scenario, checkpoint)`` returns a fresh ``Policy``; learned competitors
-    also give ``train``.
+    ``make_policy(scenario, checkpoint)`` returns a fresh ``Policy``. Learned competitors
+    also give ``train`` and, for the scenarios where a reference checkpoint ships with
+    their package, ``reference_checkpoint(scenario) -> path or None``.
     """
 
     name: str
@@ -28,11 +74,50 @@ class Competitor:
     version: str
     make_policy: Callable[[str, str | None], Policy]
     description: str = ""
-    train: Callable[..., Any] | None = None
+    train: TrainFn | None = None
+    reference_checkpoint: Callable[[str], str | None] | None = None
 
     def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name.strip():
+            raise ConfigError(f"competitor name ({self.name!r}) must be a non-empty string.")
         if self.kind not in KINDS:
-            raise ValueError(f"kind ({self.kind!r}) must be one of {KINDS}.")
+            raise ConfigError(f"kind ({self.kind!r}) of competitor {self.name!r} must be one of {KINDS}.")
+        if not isinstance(self.version, str) or not self.version:
+            raise ConfigError(
+                f"version ({self.version!r}) of competitor {self.name!r} must be a non-empty string."
+            )
+        for field in ("make_policy", "train", "reference_checkpoint"):
+            value = getattr(self, field)
+            if value is not None and not callable(value):
+                raise ConfigError(f"{field} ({value!r}) of competitor {self.name!r} must be callable.")
+
+    @property
+    def is_oracle(self) -> bool:
+        """Reads the whole deployment: its scores bound the others, they are not comparable."""
+        return self.kind == "oracle"
+
+    @property
+    def is_learned(self) -> bool:
+        return self.kind == "learned"
+
+    def resolve_checkpoint(self, scenario: str, checkpoint: str | None = None) -> str | None:
+        """The checkpoint to act from: ``checkpoint`` (``{scenario}`` is filled in), else the
+        shipped reference one; ``None`` for competitors that need none."""
+        if checkpoint is not None:
+            return checkpoint.replace("{scenario}", scenario)
+        if not self.is_learned:
+            return None
+        ref = self.reference_checkpoint(scenario) if self.reference_checkpoint is not None else None
+        if ref is None:
+            raise CheckpointError(
+                f"competitor {self.name!r} has no reference checkpoint shipped for scenario {scenario!r}; "
+                "pass --checkpoint PATH (or train one with `dcmarl sweep`)."
+            )
+        return str(ref)
+
+    def policy(self, scenario: str, checkpoint: str | None = None) -> Policy:
+        """A fresh policy for ``scenario`` from ``checkpoint`` or the reference checkpoint."""
+        return self.make_policy(scenario, self.resolve_checkpoint(scenario, checkpoint))
 
 
 def _grd(scenario: str, checkpoint: str | None) -> Policy:
@@ -46,9 +131,63 @@ COMPETITORS: dict[str, Competitor] = {
 }
 
 
+def _plugin_competitor(ep: importlib.metadata.EntryPoint) -> Competitor:
+    try:
+        obj: Any = ep.load()
+    except Exception as e:  # a broken plugin must be named, not crash with its own traceback
+        raise CompetitorPluginError(
+            f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r} failed to load: {e}"
+        ) from e
+    if not isinstance(obj, Competitor) and callable(obj):
+        obj = obj()
+    if not isinstance(obj, Competitor):
+        raise CompetitorPluginError(
+            f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r} gives "
+            f"{type(obj).__name__}; it must give a leaderboard.competitors.Competitor or a callable returning one."
+        )
+    return obj
+
+
+_plugins_loaded = False
+
+
+def load_plugins(force: bool = False) -> list[str]:
+    """Add the competitors of installed entry points to ``COMPETITORS``; the names added.
+
+    Built-in and already registered names win: a plugin that reuses one is skipped with a
+    warning, so no package can silently replace a competitor.
+    """
+    global _plugins_loaded
+    if _plugins_loaded and not force:
+        return []
+    _plugins_loaded = True
+    added = []
+    for ep in importlib.metadata.entry_points(group=ENTRY_POINT_GROUP):
+        comp = _plugin_competitor(ep)
+        if comp.name in COMPETITORS:
+            if COMPETITORS[comp.name] is not comp:
+                warnings.warn(
+                    f"entry point {ep.value!r} registers competitor {comp.name!r}, which exists; skipped.",
+                    stacklevel=2,
+                )
+            continue
+        COMPETITORS[comp.name] = comp
+        added.append(comp.name)
+    return added
+
+
+def competitor_names() -> list[str]:
+    """Every registered competitor name, plugins included, in registration order."""
+    load_plugins()
+    return list(COMPETITORS)
+
+
 def get_competitor(name: str) -> Competitor:
     """The registered competitor ``name``; an unknown name lists the known ones."""
+    load_plugins()
     try:
         return COMPETITORS[name]
     except KeyError:
-        raise UnknownNameError(f"competitor ({name!r}) is not registered; known: {sorted(COMPETITORS)}.") from None
+        raise UnknownNameError(
+            f"competitor ({name!r}) is not registered; known: {sorted(COMPETITORS)}."
+        ) from None
