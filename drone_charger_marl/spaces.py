@@ -76,7 +76,7 @@ def parse_hybrid(action: Any, k: int, agent: str) -> tuple[int, float]:
     disc = int(disc)
     if not 0 <= disc < k:
         raise InvalidActionError(f"discrete action of {agent} ({disc}) must be in [0, {k}).")
-    if type(cont) is np.ndarray and cont.shape == (1,):
+    if type(cont) is np.ndarray and cont.shape == (1,) and cont.dtype.kind in "fiu":
         value = float(cont[0])
     elif isinstance(cont, (bool, np.bool_)):
         raise InvalidActionTypeError(f"continuous action of {agent} ({cont!r}) must be a number.")
@@ -88,7 +88,7 @@ def parse_hybrid(action: Any, k: int, agent: str) -> tuple[int, float]:
             raise InvalidActionError(
                 f"continuous action of {agent} ({cont!r}) must have shape (1,), got {arr.shape}."
             )
-        if not np.issubdtype(arr.dtype, np.number) or np.issubdtype(arr.dtype, np.bool_):
+        if arr.dtype.kind not in "fiu":
             raise InvalidActionTypeError(f"continuous action of {agent} ({cont!r}) must be numeric.")
         value = float(arr.reshape(()))
     else:
