@@ -1,7 +1,13 @@
-"""Writing submissions (SPEC 8): every episode's stage trace plus its metrics."""
+"""Submission files (SPEC 8): every episode's stage trace plus its metrics.
+
+``evaluate`` runs a registered competitor on whole splits and builds the submission dict;
+``write_submission`` / ``read_submission`` move it to and from disk. Verification lives in
+``leaderboard.verify``.
+"""
 
 from __future__ import annotations
 
+import datetime
 import json
 import pathlib
 from collections.abc import Iterable
@@ -11,8 +17,9 @@ from tqdm.auto import tqdm
 
 from drone_charger_marl.constants import SPEC_VERSION
 from drone_charger_marl.episodes import run_episode
-from drone_charger_marl.standard_set import load_deployments
-from leaderboard.competitors import get_competitor
+from drone_charger_marl.errors import ConfigError, SubmissionError
+from drone_charger_marl.standard_set import check_scenario, check_split, load_deployments
+from leaderboard.competitors import get_budget, get_competitor
 
 SUBMISSION_FORMAT = "drone-charger-marl/submission"
 
@@ -27,17 +34,42 @@ def evaluate(
     budget: str | None = None,
     progress: bool = True,
 ) -> dict[str, Any]:
-    """Run competitor ``name`` on every deployment of each (scenario, split)."""
+    """Run competitor ``name`` on every deployment of each (scenario, split).
+
+    Args:
+        name: a registered competitor.
+        scenarios: scenario names; each is played on its whole ``split``.
+        split: ``"test"`` for the leaderboard (``"train"`` is for development).
+        seed: seed of every episode's ``env.reset`` (and recorded as the training seed).
+        checkpoint: learned competitors: checkpoint path, ``{scenario}`` is filled in;
+            ``None`` uses the reference checkpoint shipped with the competitor.
+        budget: name of the training budget the checkpoint was trained with.
+        progress: show a tqdm bar per scenario.
+
+    Returns:
+        The SPEC 8 submission dict.
+    """
     competitor = get_competitor(name)
+    check_split(split)
+    if isinstance(seed, bool) or not isinstance(seed, int):
+        raise ConfigError(f"seed ({seed!r}) must be an integer.")
+    if budget is not None:
+        get_budget(budget)
+    scenarios = [check_scenario(s) for s in scenarios]
+    if not scenarios:
+        raise ConfigError("scenarios (empty) must name at least one scenario.")
+    checkpoints = {s: competitor.resolve_checkpoint(s, checkpoint) for s in scenarios}
     results = []
     for scenario in scenarios:
+        policy = competitor.make_policy(scenario, checkpoints[scenario])
         deployments = load_deployments(scenario, split)
-        policy = competitor.make_policy(scenario, checkpoint)
         episodes = [
             run_episode(policy, d, seed=seed).to_dict()
             for d in tqdm(deployments, desc=f"{name} {scenario}/{split}", disable=not progress, leave=False)
         ]
-        results.append({"scenario": scenario, "split": split, "episodes": episodes})
+        results.append(
+            {"scenario": scenario, "split": split, "checkpoint": checkpoints[scenario], "episodes": episodes}
+        )
     return {
         "format": SUBMISSION_FORMAT,
         "spec": SPEC_VERSION,
@@ -46,14 +78,46 @@ def evaluate(
         "kind": competitor.kind,
         "budget": budget,
         "seed": seed,
-        "checkpoint": checkpoint,
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "results": results,
     }
 
 
 def write_submission(sub: dict[str, Any], path: str | pathlib.Path) -> None:
+    """Write ``sub`` as JSON atomically (a crash never leaves half a file)."""
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_suffix(path.suffix + ".tmp")
-    tmp.write_text(json.dumps(sub))
+    tmp.write_text(json.dumps(sub, allow_nan=False))
     tmp.replace(path)
+
+
+def _refuse_constant(name: str) -> Any:
+    raise SubmissionError(f"submission holds {name}; NaN and infinite numbers are not allowed anywhere.")
+
+
+def parse_submission(text: str, source: str = "<submission>") -> dict[str, Any]:
+    """Parse submission JSON; refuses bad JSON and NaN/Infinity with a one-line message."""
+    try:
+        sub = json.loads(text, parse_constant=_refuse_constant)
+    except SubmissionError as e:
+        raise SubmissionError(f"{source}: {e}") from None
+    except (json.JSONDecodeError, UnicodeDecodeError) as e:
+        raise SubmissionError(f"{source}: not valid JSON ({e}).") from None
+    if not isinstance(sub, dict):
+        raise SubmissionError(f"{source}: a submission must be a JSON object, got {type(sub).__name__}.")
+    return sub
+
+
+def read_submission(path: str | pathlib.Path) -> dict[str, Any]:
+    """Read a submission file; a missing or unreadable file is a ``SubmissionError``."""
+    path = pathlib.Path(path)
+    try:
+        data = path.read_bytes()
+    except OSError as e:
+        raise SubmissionError(f"submission file ({str(path)!r}) cannot be read: {e.strerror or e}.") from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as e:
+        raise SubmissionError(f"{path}: not UTF-8 text ({e}).") from None
+    return parse_submission(text, str(path))
