@@ -88,7 +88,9 @@ def main() -> None:
     for scenario in [args.scenario] if args.scenario else ["SA1", "SA4"]:
         actions = presample_ours(scenario, 20_000)
         ours = run_ours(scenario, actions, args.seconds)
-        print(f"drone_charger_v1 {scenario}: {ours:10.0f} steps/s  ratio {ours / mpe:5.1f}x MPE (goal >= 15x)")
+        print(
+            f"drone_charger_v1 {scenario}: {ours:10.0f} steps/s  ratio {ours / mpe:5.1f}x MPE (goal >= 15x)"
+        )
 
 
 if __name__ == "__main__":

@@ -185,4 +185,3 @@ class Deployment:
 
     def __repr__(self) -> str:
         return f"Deployment(id={self.id!r}, n={self.n}, m={self.m})"
-

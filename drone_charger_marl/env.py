@@ -219,7 +219,9 @@ class DroneChargerParallelEnv(ParallelEnv):
                 c_info["metrics"] = dict(metrics)
         return {DRONE: d_info, CHARGER: c_info}
 
-    def step(self, actions: dict[str, Any]) -> tuple[
+    def step(
+        self, actions: dict[str, Any]
+    ) -> tuple[
         dict[str, np.ndarray], dict[str, float], dict[str, bool], dict[str, bool], dict[str, dict[str, Any]]
     ]:
         if not self.agents:
@@ -277,5 +279,3 @@ class DroneChargerParallelEnv(ParallelEnv):
         if self._renderer is not None:
             self._renderer.close()
             self._renderer = None
-
-

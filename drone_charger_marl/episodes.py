@@ -32,7 +32,9 @@ class Policy(Protocol):
 
     def reset(self, env: DroneChargerParallelEnv) -> None: ...
 
-    def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict[str, Any]]) -> Actions | None: ...
+    def act(
+        self, observations: dict[str, np.ndarray], infos: dict[str, dict[str, Any]]
+    ) -> Actions | None: ...
 
 
 @dataclasses.dataclass
@@ -46,7 +48,11 @@ class EpisodeRecord:
 
 
 def run_episode(
-    policy: Policy, deployment: Deployment, *, seed: int | None = None, env: DroneChargerParallelEnv | None = None
+    policy: Policy,
+    deployment: Deployment,
+    *,
+    seed: int | None = None,
+    env: DroneChargerParallelEnv | None = None,
 ) -> EpisodeRecord:
     """Play one episode of ``policy`` on ``deployment`` and record the applied actions."""
     if env is None:
@@ -59,8 +65,15 @@ def run_episode(
         if actions is None:
             break
         obs, _, _, _, infos = env.step(actions)
-        stages.append({agent: [int(v[0]), float(v[1])] for agent, v in
-                       ((DRONE, infos[DRONE]["applied_action"]), (CHARGER, infos[CHARGER]["applied_action"]))})
+        stages.append(
+            {
+                agent: [int(v[0]), float(v[1])]
+                for agent, v in (
+                    (DRONE, infos[DRONE]["applied_action"]),
+                    (CHARGER, infos[CHARGER]["applied_action"]),
+                )
+            }
+        )
     return EpisodeRecord(deployment.id, stages, final_metrics(env.sim))
 
 
@@ -85,7 +98,9 @@ def replay_stages(deployment: Deployment, stages: Any, sim: Simulator | None = N
         if sim.finished:
             raise InvalidActionError(f"stage {k}: the episode already ended after stage {k - 1}.")
         if not isinstance(stage, dict) or set(stage) != {DRONE, CHARGER}:
-            raise InvalidActionError(f"stage {k} ({stage!r}) must be an object with keys {DRONE!r}, {CHARGER!r}.")
+            raise InvalidActionError(
+                f"stage {k} ({stage!r}) must be an object with keys {DRONE!r}, {CHARGER!r}."
+            )
         try:
             a, tau = parse_hybrid(stage[DRONE], 2, DRONE)
             ck, tau_c = parse_hybrid(stage[CHARGER], sim.m, CHARGER)
@@ -93,4 +108,3 @@ def replay_stages(deployment: Deployment, stages: Any, sim: Simulator | None = N
             raise InvalidActionError(f"stage {k}: {e}") from e
         sim.step(a, tau, ck, tau_c)
     return final_metrics(sim)
-

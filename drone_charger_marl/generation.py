@@ -135,7 +135,9 @@ def generate_deployment(
     for _ in range(C.MAX_REDRAWS):
         pois = _draw_pois(rng, n, params)
         pois.sort(key=lambda q: clockwise_angle(q[0], q[1], params.depot))
-        tau_max = [float(params.tau_max_choices[int(k)]) for k in rng.integers(0, len(params.tau_max_choices), n)]
+        tau_max = [
+            float(params.tau_max_choices[int(k)]) for k in rng.integers(0, len(params.tau_max_choices), n)
+        ]
         cps = _draw_charging_points(rng, kind, m, pois, params)
         d = Deployment(
             id=deployment_id,

@@ -87,7 +87,9 @@ class JointEnv(gym.Env):
     def sim(self) -> Any:
         return self.parallel.sim
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         obs, infos = self.parallel.reset(seed=seed, options=options)
         return obs[DRONE], self._info(infos)

@@ -14,8 +14,11 @@ def render_ansi(sim: Simulator) -> str:
     """One-screen text state of the episode."""
     d = sim.deployment
     where = "depot" if sim.pos == 0 else (f"c{sim.pos}" if sim.pos < sim.m else f"p{sim.pos - sim.m + 1}")
-    status = "success" if sim.success else ("failed: " + str(sim.failure) if sim.failed else
-                                            ("truncated" if sim.truncated else "running"))
+    status = (
+        "success"
+        if sim.success
+        else ("failed: " + str(sim.failure) if sim.failed else ("truncated" if sim.truncated else "running"))
+    )
     lines = [
         f"{d.id}  stage {sim.stage}/{sim.max_stages}  {status}",
         f"drone   at {where:<6} energy {sim.energy:6.2f}/{sim.capacity:g}  clock {sim.t_d:8.2f}"
@@ -37,13 +40,15 @@ def draw_map(ax: Any, sim: Simulator, title: str | None = None) -> None:
     ax.set_aspect("equal")
     ax.plot(d.poi_xy[:, 0], d.poi_xy[:, 1], color="0.85", lw=0.8, zorder=1)
     done = np.arange(d.n) < sim.done
-    ax.scatter(d.poi_xy[~done, 0], d.poi_xy[~done, 1], s=28, c="white", edgecolors="tab:blue", zorder=3,
-               label="PoI")
+    ax.scatter(
+        d.poi_xy[~done, 0], d.poi_xy[~done, 1], s=28, c="white", edgecolors="tab:blue", zorder=3, label="PoI"
+    )
     ax.scatter(d.poi_xy[done, 0], d.poi_xy[done, 1], s=28, c="tab:blue", zorder=3, label="observed")
     for k, (x, y) in enumerate(d.poi_xy):
         ax.annotate(str(k + 1), (x, y), xytext=(3, 3), textcoords="offset points", fontsize=6)
-    ax.scatter(d.cp_xy[1:, 0], d.cp_xy[1:, 1], marker="s", s=40, c="tab:green", zorder=2,
-               label="charging point")
+    ax.scatter(
+        d.cp_xy[1:, 0], d.cp_xy[1:, 1], marker="s", s=40, c="tab:green", zorder=2, label="charging point"
+    )
     ax.scatter([d.cp_xy[0, 0]], [d.cp_xy[0, 1]], marker="s", s=70, c="black", zorder=2, label="depot")
     walk = xy[sim.drone_path]
     ax.plot(walk[:, 0], walk[:, 1], "-", color="tab:orange", lw=1.4, zorder=4, label="drone")

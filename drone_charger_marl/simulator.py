@@ -181,8 +181,15 @@ class Simulator:
             self.drone_path.append(0)
             self.success = True
             reward = stage_reward(
-                cfg, "end", done=n, n=n, utility=self.utility, clock=self.t_d,
-                energy_start=e_x, capacity=self.capacity, success=True,
+                cfg,
+                "end",
+                done=n,
+                n=n,
+                utility=self.utility,
+                clock=self.t_d,
+                energy_start=e_x,
+                capacity=self.capacity,
+                success=True,
             )
             return StageResult(reward, "end", 0.0, 0.0, True, False)
         else:  # rendezvous at c_k
@@ -237,8 +244,14 @@ class Simulator:
         self.failed = True
         self.failure = why
         reward = stage_reward(
-            self.reward_cfg, "fail", done=self.done, n=self.n, utility=self.utility,
-            clock=self.t_d, energy_start=self.energy, capacity=self.capacity,
+            self.reward_cfg,
+            "fail",
+            done=self.done,
+            n=self.n,
+            utility=self.utility,
+            clock=self.t_d,
+            energy_start=self.energy,
+            capacity=self.capacity,
             utility_sum_nu=self.sum_nu,
         )
         return StageResult(reward, "fail", tau, charge_time, True, False, why)
@@ -265,5 +278,3 @@ class Simulator:
             "truncated": self.truncated,
             "stages": self.stage,
         }
-
-

@@ -67,7 +67,11 @@ def parse_hybrid(action: Any, k: int, agent: str) -> tuple[int, float]:
         )
     disc, cont = action
     if isinstance(disc, (bool, np.bool_)) or not isinstance(disc, (int, np.integer)):
-        if isinstance(disc, np.ndarray) and disc.shape in ((), (1,)) and np.issubdtype(disc.dtype, np.integer):
+        if (
+            isinstance(disc, np.ndarray)
+            and disc.shape in ((), (1,))
+            and np.issubdtype(disc.dtype, np.integer)
+        ):
             disc = disc.reshape(()).item()
         else:
             raise InvalidActionTypeError(

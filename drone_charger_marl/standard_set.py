@@ -88,7 +88,7 @@ def load_deployment_file(path: str | pathlib.Path) -> list[Deployment]:
     return parse_split(path.read_text(), str(path))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _load_cached(scenario: str, split: str) -> tuple[Deployment, ...]:
     name = file_name(scenario, split)
     resource = importlib.resources.files(DATA_PACKAGE).joinpath(name)
@@ -100,7 +100,7 @@ def load_deployments(scenario: str, split: str = "test") -> list[Deployment]:
     return list(_load_cached(check_scenario(scenario), check_split(split)))
 
 
-@functools.lru_cache(maxsize=None)
+@functools.cache
 def _index() -> dict[str, Deployment]:
     return {d.id: d for s in C.SCENARIOS for p in C.SPLITS for d in _load_cached(s, p)}
 

@@ -55,5 +55,7 @@ def test_render_png(tmp_path):
 def test_console_script_runs():
     res = subprocess.run(["dcmarl", "--help"], capture_output=True, text=True, check=False)
     assert res.returncode == 0 and "evaluate" in res.stdout
-    res = subprocess.run([sys.executable, "-m", "drone_charger_marl.cli", "--help"], capture_output=True, text=True)
+    res = subprocess.run(
+        [sys.executable, "-m", "drone_charger_marl.cli", "--help"], capture_output=True, text=True
+    )
     assert res.returncode == 0

@@ -22,7 +22,9 @@ stage = st.tuples(
 
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(scenario=st.sampled_from(sorted(ENVS)), seed=st.integers(0, 10_000), stages=st.lists(stage, max_size=60))
+@given(
+    scenario=st.sampled_from(sorted(ENVS)), seed=st.integers(0, 10_000), stages=st.lists(stage, max_size=60)
+)
 def test_valid_actions_keep_invariants(scenario, seed, stages):
     env = ENVS[scenario]
     obs, infos = env.reset(seed=seed)
@@ -53,7 +55,13 @@ def test_valid_actions_keep_invariants(scenario, seed, stages):
             assert split == pytest.approx(m["total_time"], rel=1e-9, abs=1e-9)
 
 
-BAD_CONTINUOUS = [np.array([np.nan], np.float32), np.array([np.inf]), float("-inf"), np.zeros(2), np.zeros((1, 1))]
+BAD_CONTINUOUS = [
+    np.array([np.nan], np.float32),
+    np.array([np.inf]),
+    float("-inf"),
+    np.zeros(2),
+    np.zeros((1, 1)),
+]
 BAD_TYPES = ["7", None, object(), {"tau": 1}, np.array(["x"])]
 
 
@@ -132,7 +140,7 @@ def test_same_seed_same_deployment_and_trajectory():
                 "drone_0": (int(rng.integers(2)), np.array([rng.uniform(4, 8)], np.float32)),
                 "charger_0": (int(rng.integers(env.m)), np.array([rng.uniform(0, 10)], np.float32)),
             }
-            obs, r, *_ , infos = env.step(act)
+            obs, r, *_, infos = env.step(act)
             trace.append((obs["drone_0"].copy(), r["drone_0"]))
         return env.deployment.id, trace, infos["drone_0"]["metrics"]
 
