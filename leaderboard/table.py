@@ -1,0 +1,208 @@
+"""Leaderboard rendering: a rich table for the terminal, markdown, csv, json, and a
+self-contained HTML page (table plus figures embedded as PNG data URIs)."""
+
+from __future__ import annotations
+
+import base64
+import csv
+import html
+import io
+import json
+from collections.abc import Callable
+from typing import Any
+
+from drone_charger_marl.constants import SCENARIOS, SPEC_VERSION
+from drone_charger_marl.errors import UnknownNameError
+from leaderboard.ranking import BASELINE, TIME_PARTS, LeaderboardRow, ranked_by_normalised
+
+FORMATS = ("rich", "markdown", "csv", "html", "json")
+ORACLE_MARK = "†"
+ORACLE_NOTE = f"{ORACLE_MARK} oracle: reads the whole deployment; an upper bound, not ranked."
+
+
+def _f(x: float | None, digits: int = 3) -> str:
+    return "-" if x is None else f"{x:.{digits}f}"
+
+
+def _obj(x: float | None) -> str:
+    return "-" if x is None else f"{x * 1000:.4f}"
+
+
+def notes(rows: list[LeaderboardRow]) -> list[str]:
+    """Footnotes every format prints under the table."""
+    out = [
+        f"SPEC {SPEC_VERSION}, test split. Normalised score = objective / optimum per deployment, mean over "
+        "scenarios, 95% stratified bootstrap CI over seeds and deployments; IQM = interquartile mean.",
+        "Objectives are x1000 (obj x1e3; per scenario below). Times (flight, obs = observing, chg = charging, "
+        "wait = waiting) are means over successful episodes. "
+        f"P(>{BASELINE}) = probability of improvement over {BASELINE}.",
+    ]
+    if rows and not ranked_by_normalised(rows):
+        out.append("Optima unavailable for some rows: ranked by mean objective instead of normalised score.")
+    partial = [r.competitor for r in rows if r.normalised is not None and r.normalised_coverage < r.episodes]
+    if partial:
+        out.append(f"Normalised score over deployments with a known optimum only for: {', '.join(partial)}.")
+    if any(r.is_oracle for r in rows):
+        out.append(ORACLE_NOTE)
+    return out
+
+
+def display_columns(row: LeaderboardRow) -> dict[str, str]:
+    """Header -> formatted cell, in display order (shared by rich, markdown and HTML)."""
+    n = row.normalised
+    cols = {
+        "rank": "-" if row.rank is None else str(row.rank),
+        "competitor": row.competitor + (f" {ORACLE_MARK}" if row.is_oracle else ""),
+        "version": row.version,
+        "kind": row.kind,
+        "budget": row.budget or "-",
+        "seeds": str(len(row.seeds)),
+        "norm. score [95% CI]": "-" if n is None else f"{n.point:.3f} [{n.low:.3f}, {n.high:.3f}]",
+        "IQM": "-" if row.iqm is None else f"{row.iqm.point:.3f}",
+        f"P(>{BASELINE})": _f(row.improvement_over_grd, 2),
+        "obj x1e3": _obj(row.mean_objective),
+    }
+    for s in SCENARIOS:
+        cols[s] = _obj(row.objective_by_scenario.get(s))
+    cols["success"] = f"{row.success_rate:.1%}"
+    cols["time"] = _f(row.completion_time, 1)
+    for part, short in zip(TIME_PARTS, ("flight", "obs", "chg", "wait")):
+        cols[short] = _f(row.time_split[part], 1)
+    cols["verified"] = "yes" if row.verified else "no"
+    cols["date"] = row.date[:10]
+    return cols
+
+
+def flat_record(row: LeaderboardRow) -> dict[str, Any]:
+    """Numbers, unformatted, for csv."""
+    rec: dict[str, Any] = {
+        "rank": row.rank,
+        "competitor": row.competitor,
+        "version": row.version,
+        "kind": row.kind,
+        "oracle": row.is_oracle,
+        "budget": row.budget,
+        "seeds": " ".join(map(str, row.seeds)),
+        "episodes": row.episodes,
+    }
+    for name, iv in (("normalised", row.normalised), ("iqm", row.iqm)):
+        rec[name] = iv.point if iv else None
+        rec[f"{name}_ci_low"] = iv.low if iv else None
+        rec[f"{name}_ci_high"] = iv.high if iv else None
+    rec["normalised_coverage"] = row.normalised_coverage
+    rec[f"p_improvement_over_{BASELINE}"] = row.improvement_over_grd
+    rec["mean_objective"] = row.mean_objective
+    for s in SCENARIOS:
+        rec[f"objective_{s}"] = row.objective_by_scenario.get(s)
+    rec["success_rate"] = row.success_rate
+    rec["completion_time"] = row.completion_time
+    rec.update(row.time_split)
+    rec["charging_stops"] = row.charging_stops
+    rec["verified"] = row.verified
+    rec["date"] = row.date
+    return rec
+
+
+def to_markdown(rows: list[LeaderboardRow]) -> str:
+    cols = [display_columns(r) for r in rows]
+    heads = list(cols[0]) if cols else ["rank", "competitor"]
+    lines = ["| " + " | ".join(heads) + " |", "|" + "|".join("---" for _ in heads) + "|"]
+    lines += ["| " + " | ".join(c[h] for h in heads) + " |" for c in cols]
+    return "\n".join(lines + [""] + [f"- {n}" for n in notes(rows)]) + "\n"
+
+
+def to_csv(rows: list[LeaderboardRow]) -> str:
+    buf = io.StringIO()
+    recs = [flat_record(r) for r in rows]
+    if recs:
+        writer = csv.DictWriter(buf, fieldnames=list(recs[0]), lineterminator="\n")
+        writer.writeheader()
+        writer.writerows(recs)
+    return buf.getvalue()
+
+
+def to_json(rows: list[LeaderboardRow]) -> str:
+    doc = {
+        "spec": SPEC_VERSION,
+        "ranked_by": "normalised" if ranked_by_normalised(rows) else "mean_objective",
+        "rows": [r.to_dict() for r in rows],
+        "notes": notes(rows),
+    }
+    return json.dumps(doc, indent=2, allow_nan=False) + "\n"
+
+
+def to_rich(rows: list[LeaderboardRow]) -> Any:
+    """Two rich tables (the ranking, then mean objective per scenario) as one renderable."""
+    from rich.console import Group
+    from rich.table import Table
+
+    cols = [display_columns(r) for r in rows]
+    heads = list(cols[0]) if cols else ["rank", "competitor"]
+    per_scenario = ["competitor", *SCENARIOS]
+    main = [h for h in heads if h not in SCENARIOS and h != "version"]
+    left = ("competitor", "kind", "budget", "version")
+    tables = []
+    for title, wanted in (
+        (f"drone-charger-marl leaderboard (SPEC {SPEC_VERSION}, test split)", main),
+        ("mean objective x1000 per scenario", per_scenario),
+    ):
+        table = Table(title=title)
+        for h in wanted:
+            table.add_column(
+                h,
+                justify="left" if h in left else "right",
+                no_wrap=h in ("competitor", "rank", "norm. score [95% CI]"),
+            )
+        for r, c in zip(rows, cols):
+            cells = [c[h] if h != "competitor" else f"{c[h]} {r.version}" for h in wanted]
+            table.add_row(*cells, style="italic dim" if r.is_oracle else None)
+        tables.append(table)
+    return Group(*tables, *notes(rows))
+
+
+def png_data_uri(png: bytes) -> str:
+    return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
+
+
+def to_html(rows: list[LeaderboardRow], figures: dict[str, bytes] | None = None) -> str:
+    """One self-contained page: no external CSS, scripts or images."""
+    cols = [display_columns(r) for r in rows]
+    heads = list(cols[0]) if cols else []
+    body = ["<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in heads) + "</tr>"]
+    for r, c in zip(rows, cols):
+        cls = ' class="oracle"' if r.is_oracle else ""
+        body.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c[h])}</td>" for h in heads) + "</tr>")
+    figs = "".join(
+        f'<figure><img alt="{html.escape(name)}" src="{png_data_uri(png)}"><figcaption>{html.escape(name)}'
+        "</figcaption></figure>"
+        for name, png in (figures or {}).items()
+    )
+    note_html = "".join(f"<li>{html.escape(n)}</li>" for n in notes(rows))
+    return (
+        '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
+        f"<title>drone-charger-marl leaderboard (SPEC {SPEC_VERSION})</title><style>"
+        "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;font-size:13px}"
+        "th,td{border:1px solid #ccc;padding:3px 6px;text-align:right}th{background:#f0f0f0}"
+        "tr.oracle{font-style:italic;color:#666}figure{display:inline-block;margin:1em}"
+        "img{max-width:640px}</style></head><body>"
+        f"<h1>drone-charger-marl leaderboard (SPEC {SPEC_VERSION}, test split)</h1>"
+        f"<table>{''.join(body)}</table><ul>{note_html}</ul>{figs}</body></html>\n"
+    )
+
+
+RENDERERS: dict[str, Callable[[list[LeaderboardRow]], Any]] = {
+    "rich": to_rich,
+    "markdown": to_markdown,
+    "csv": to_csv,
+    "json": to_json,
+    "html": to_html,
+}
+
+
+def render(rows: list[LeaderboardRow], fmt: str, figures: dict[str, bytes] | None = None) -> Any:
+    """The leaderboard in ``fmt`` (one of ``FORMATS``): a string, or a rich Table for ``rich``."""
+    if fmt not in RENDERERS:
+        raise UnknownNameError(f"format ({fmt!r}) is not one of {list(FORMATS)}.")
+    if fmt == "html":
+        return to_html(rows, figures)
+    return RENDERERS[fmt](rows)
