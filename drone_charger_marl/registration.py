@@ -11,7 +11,11 @@ JOINT_BOX_ID = "drone_charger_marl/JointBox-v1"
 
 def register_envs() -> None:
     if JOINT_ID not in registry:
-        register(id=JOINT_ID, entry_point="drone_charger_marl.joint:JointEnv")
+        register(
+            id=JOINT_ID,
+            entry_point="drone_charger_marl.joint:JointEnv",
+            vector_entry_point="drone_charger_marl.vector:JointVectorEnv",
+        )
     if JOINT_DISCRETE_ID not in registry:
         register(id=JOINT_DISCRETE_ID, entry_point="drone_charger_marl.joint:make_joint_discrete")
     if JOINT_BOX_ID not in registry:
