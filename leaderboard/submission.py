@@ -19,13 +19,13 @@ from drone_charger_marl.constants import SPEC_VERSION
 from drone_charger_marl.episodes import run_episode
 from drone_charger_marl.errors import ConfigError, SubmissionError
 from drone_charger_marl.standard_set import check_scenario, check_split, load_deployments
-from leaderboard.competitors import get_budget, get_competitor
+from leaderboard.competitors import Competitor, get_budget, get_competitor
 
 SUBMISSION_FORMAT = "drone-charger-marl/submission"
 
 
 def evaluate(
-    name: str,
+    name: str | Competitor,
     scenarios: Iterable[str],
     split: str = "test",
     *,
@@ -37,7 +37,8 @@ def evaluate(
     """Run competitor ``name`` on every deployment of each (scenario, split).
 
     Args:
-        name: a registered competitor.
+        name: a registered competitor's name, or a ``Competitor`` (e.g. in a sweep worker,
+            where a plugin or test competitor may not be registered).
         scenarios: scenario names; each is played on its whole ``split``.
         split: ``"test"`` for the leaderboard (``"train"`` is for development).
         seed: seed of every episode's ``env.reset`` (and recorded as the training seed).
@@ -49,7 +50,8 @@ def evaluate(
     Returns:
         The SPEC 8 submission dict.
     """
-    competitor = get_competitor(name)
+    competitor = name if isinstance(name, Competitor) else get_competitor(name)
+    name = competitor.name
     check_split(split)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError(f"seed ({seed!r}) must be an integer.")
