@@ -46,6 +46,30 @@ class DPResult:
     """Number of DP passes (Dinkelbach rounds)."""
 
 
+@dataclasses.dataclass(frozen=True)
+class LayerLegs:
+    """The feasible legs ending at one layer, grouped by end point (flat arrays, one entry a leg)."""
+
+    src_flat: np.ndarray
+    """Start state index a * m + c."""
+    end_cp: np.ndarray
+    flight: np.ndarray
+    slack: np.ndarray
+    """Charger travel time minus drone flight time."""
+    omin: np.ndarray
+    ohi: np.ndarray
+    """Observation range [omin, ohi] (ohi includes the battery limit)."""
+    starts: np.ndarray
+    """Offsets of the groups of equal end point (for ``np.maximum.reduceat``)."""
+    cps: np.ndarray
+    """End point of each group."""
+
+    @classmethod
+    def empty(cls) -> LayerLegs:
+        z, i = np.zeros(0), np.zeros(0, np.int64)
+        return cls(i, i, z, z, z, z, i, i)
+
+
 class LegGraph:
     """Every feasible leg of a deployment, in flat arrays sorted by (end layer, end point)."""
 
@@ -58,38 +82,65 @@ class LegGraph:
         from_poi = td[m:, :m]  # (n, m): t(p_b, c')
         near_to = to_poi.min(axis=0)
         near_from = from_poi.min(axis=1)
-        parts: list[tuple[np.ndarray, ...]] = []
-        for a in range(n):
-            for b in range(a, n):
-                omin = md.min_prefix[b + 1] - md.min_prefix[a]
-                path = md.poi_path(a, b + 1)
-                if gf * (near_to[a] + path + near_from[b]) + go * omin > e:
-                    break  # longer legs through a are infeasible too
-                omax = md.max_prefix[b + 1] - md.max_prefix[a]
-                flight = to_poi[:, a][:, None] + path + from_poi[b][None, :]
-                hi = self._observe_cap(flight, omax)
-                src, dst = np.nonzero(hi >= omin)
-                f = flight[src, dst]
-                parts.append((np.full(src.size, b + 1), dst, np.full(src.size, a), src, f,
-                              tc[src, dst] - f, np.full(src.size, omin), hi[src, dst]))
-        cols = [np.concatenate([p[k] for p in parts]) if parts else np.zeros(0) for k in range(8)]
-        order = np.lexsort((cols[1], cols[0]))
-        layer, end, src_layer, src_cp, flight, slack, omin, ohi = (c[order] for c in cols)
-        self.end_layer = layer.astype(np.int64)
-        self.end_cp = end.astype(np.int64)
-        self.src_layer = src_layer.astype(np.int64)
-        self.src_cp = src_cp.astype(np.int64)
-        self.src_flat = self.src_layer * m + self.src_cp
-        self.flight, self.slack, self.omin, self.ohi = flight, slack, omin, ohi
-        bounds = np.searchsorted(self.end_layer, np.arange(n + 2))
-        self.layer_bounds = bounds
-        """Legs ending at layer j are [layer_bounds[j], layer_bounds[j + 1])."""
-        self.segments: list[tuple[np.ndarray, np.ndarray]] = []
-        for j in range(n + 1):
-            lo, hi_ = bounds[j], bounds[j + 1]
-            cps = self.end_cp[lo:hi_]
-            starts = np.flatnonzero(np.r_[True, cps[1:] != cps[:-1]]) if cps.size else np.zeros(0, np.int64)
-            self.segments.append((starts, cps[starts]))
+        order_to = np.argsort(to_poi, axis=0, kind="stable")  # starts sorted by t(c, p_a), per a
+        sorted_to = np.take_along_axis(to_poi, order_to, axis=0)
+        span = float(sorted_to.max()) + 2.0
+        self.layers: list[LayerLegs] = [LayerLegs.empty()]
+        """layers[j]: the legs that end at layer j (j PoIs done), sorted by end point."""
+        first = 0  # smallest a whose leg a .. j-1 may be feasible
+        for j in range(1, n + 1):
+            b = j - 1
+            while (
+                first <= b
+                and gf * (near_to[first] + md.poi_path(first, j) + near_from[b])
+                + go * (md.min_prefix[j] - md.min_prefix[first])
+                > e
+            ):
+                first += 1
+            if first > b:
+                self.layers.append(LayerLegs.empty())
+                continue
+            a = np.arange(first, j)
+            omin = md.min_prefix[j] - md.min_prefix[a]
+            omax = md.max_prefix[j] - md.max_prefix[a]
+            path = md.path_prefix[b] - md.path_prefix[a]
+            # Candidates: for each (end c', source a) the starts c with t(c, p_a) under the energy
+            # threshold, a prefix of the starts sorted by t(c, p_a). A hair of slack here, the
+            # exact energy test below.
+            thr = (e - go * omin) / gf - path  # t(c, p_a) + t(p_b, c') may not exceed this
+            limit = thr[None, :] - from_poi[b][:, None] + 1e-9  # (m, K)
+            # One searchsorted for all columns: column k is shifted by k * span, so the
+            # concatenated columns stay sorted (the 1e-9 slack covers the shift's rounding).
+            shift = np.arange(a.size) * span
+            keys = (sorted_to[:, a] + shift[None, :]).T.reshape(-1)
+            queries = np.clip(limit, -1.0, span - 1.0) + shift[None, :]
+            counts = np.searchsorted(keys, queries, side="right") - np.arange(a.size)[None, :] * m
+            flat_counts = counts.reshape(-1)
+            total = int(flat_counts.sum())
+            pair = np.repeat(np.arange(flat_counts.size), flat_counts)
+            rank = np.arange(total) - np.repeat(np.cumsum(flat_counts) - flat_counts, flat_counts)
+            end_cp, col = np.divmod(pair, a.size)
+            src_a = a[col]
+            src_c = order_to[rank, src_a]
+            f = from_poi[b][end_cp] + path[col] + to_poi[src_c, src_a]
+            hi = self._observe_cap(f, omax[col])
+            ok = hi >= omin[col]
+            end_cp, col, src_a, src_c, f, hi = end_cp[ok], col[ok], src_a[ok], src_c[ok], f[ok], hi[ok]
+            per_cp = np.bincount(end_cp, minlength=m)
+            cps = np.flatnonzero(per_cp)
+            starts = np.concatenate([[0], np.cumsum(per_cp[cps])[:-1]]).astype(np.int64)
+            self.layers.append(
+                LayerLegs(
+                    src_flat=src_a * m + src_c,
+                    end_cp=end_cp,
+                    flight=f,
+                    slack=tc[src_c, end_cp] - f,
+                    omin=omin[col],
+                    ohi=hi,
+                    starts=starts,
+                    cps=cps,
+                )
+            )
         # Last legs home: from (a, c) over PoIs a .. n-1 (none when a == n) to the depot.
         fin = []
         for a in range(n, -1, -1):
@@ -124,7 +175,9 @@ class LegGraph:
         m = md.m
         t = md.t_drone[:m, :m]
         g = md.gamma_f / md.gamma_c
-        cost = np.where(md.gamma_f * t <= md.capacity, (1 + g) * t + np.maximum(0.0, md.t_charger - t), np.inf)
+        cost = np.where(
+            md.gamma_f * t <= md.capacity, (1 + g) * t + np.maximum(0.0, md.t_charger - t), np.inf
+        )
         np.fill_diagonal(cost, 0.0)
         nxt = np.tile(np.arange(m), (m, 1))
         for k in range(m):
@@ -148,7 +201,8 @@ class LegGraph:
 
     @property
     def size(self) -> int:
-        return int(self.flight.size)
+        """Number of feasible legs that end at a charging point."""
+        return sum(int(layer.flight.size) for layer in self.layers)
 
 
 def _choose_observation(
@@ -183,26 +237,39 @@ class DinkelbachDP:
     def __init__(self, model: Model) -> None:
         self.model = model
         self.graph = LegGraph(model)
+        self._full: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        """Per layer, (observation, leg time) when every leg observes all it can (alpha > 0)."""
+
+    def _layer_choice(self, lam: float, j: int) -> tuple[np.ndarray, np.ndarray]:
+        """(observation, U - lam * t) of every leg ending at layer j."""
+        md, layer = self.model, self.graph.layers[j]
+        inv_s = 1.0 / md.tau_max_sum
+        if inv_s - lam * (1 + md.gamma_o / md.gamma_c) > 0:  # the common case: cache it
+            if j not in self._full:
+                self._full[j] = _choose_observation(lam, md, layer.flight, layer.slack, layer.omin, layer.ohi)
+            obs, time = self._full[j]
+        else:
+            obs, time = _choose_observation(lam, md, layer.flight, layer.slack, layer.omin, layer.ohi)
+        return obs, obs * inv_s - lam * time
 
     def longest_path(self, lam: float) -> tuple[float, list[Leg]]:
         """max over schedules of U - lam * t (leg formula) and a schedule that attains it."""
         md, gr = self.model, self.graph
         n, m = md.n, md.m
         inv_s = 1.0 / md.tau_max_sum
-        obs, time = _choose_observation(lam, md, gr.flight, gr.slack, gr.omin, gr.ohi)
-        w = obs * inv_s - lam * time
         hop = np.where(gr.hop_ok, -lam * np.where(gr.hop_ok, gr.hop_cost, 0.0), -np.inf)
         pre = np.full((n + 1, m), -np.inf)
         val = np.full((n + 1, m), -np.inf)
         pre[0, 0] = 0.0
         val[0] = (pre[0][:, None] + hop).max(axis=0)
         flat = val.reshape(-1)
+        chosen: list[tuple[np.ndarray, np.ndarray]] = [(np.zeros(0), np.zeros(0))]
         for j in range(1, n + 1):
-            lo, hi = gr.layer_bounds[j], gr.layer_bounds[j + 1]
-            if hi > lo:
-                starts, cps = gr.segments[j]
-                cand = flat[gr.src_flat[lo:hi]] + w[lo:hi]
-                pre[j, cps] = np.maximum.reduceat(cand, starts)
+            layer = gr.layers[j]
+            obs, w = self._layer_choice(lam, j)
+            chosen.append((obs, w))
+            if layer.cps.size:
+                pre[j, layer.cps] = np.maximum.reduceat(flat[layer.src_flat] + w, layer.starts)
             val[j] = (pre[j][:, None] + hop).max(axis=0)
         fobs, ftime = _choose_observation(lam, md, gr.fin_flight, None, gr.fin_omin, gr.fin_ohi)
         fw = fobs * inv_s - lam * ftime
@@ -218,16 +285,19 @@ class DinkelbachDP:
             origin = cp if column[cp] == val[layer, cp] else int(np.argmax(column))
             if origin != cp:
                 stops = [origin, *gr.hop_chain(origin, cp)]
-                legs.extend(Leg(s, layer, layer, t, 0.0) for s, t in reversed(list(zip(stops[:-1], stops[1:]))))
+                legs.extend(
+                    Leg(s, layer, layer, t, 0.0) for s, t in reversed(list(zip(stops[:-1], stops[1:])))
+                )
             cp = origin
             if layer == 0:
                 break
-            lo, hi = gr.layer_bounds[layer], gr.layer_bounds[layer + 1]
-            idx = np.flatnonzero(gr.end_cp[lo:hi] == cp) + lo
-            cand = flat[gr.src_flat[idx]] + w[idx]
-            k = int(idx[int(np.argmax(cand))])
-            legs.append(Leg(int(gr.src_cp[k]), int(gr.src_layer[k]), layer, cp, float(obs[k])))
-            layer, cp = int(gr.src_layer[k]), int(gr.src_cp[k])
+            legs_in = gr.layers[layer]
+            obs, w = chosen[layer]
+            idx = np.flatnonzero(legs_in.end_cp == cp)
+            k = int(idx[int(np.argmax(flat[legs_in.src_flat[idx]] + w[idx]))])
+            src_layer, src_cp = divmod(int(legs_in.src_flat[k]), m)
+            legs.append(Leg(src_cp, src_layer, layer, cp, float(obs[k])))
+            layer, cp = src_layer, src_cp
         legs.reverse()
         return value, legs
 
@@ -251,12 +321,16 @@ def solve_legs(model: Model) -> DPResult:
             "use at least one full battery (docs/optimal.md); use baselines.optimal.milp for it."
         )
     dp = DinkelbachDP(md)
+    best: tuple[list[Leg], float, float] | None = None
     lam = 0.0
     for it in range(1, MAX_ITERATIONS + 1):
         value, legs = dp.longest_path(lam)
+        if best is not None and value <= GAP_TOLERANCE:
+            best_legs, utility, total = best
+            return DPResult(tuple(best_legs), lam, utility, total, max(value, 0.0), it)
         utility, total = schedule_totals(md, legs)
-        if value <= GAP_TOLERANCE and it > 1:
-            return DPResult(tuple(best_legs), lam, best_u, best_t, max(value, 0.0), it)
-        best_legs, best_u, best_t = legs, utility, total
+        best = (legs, utility, total)
         lam = utility / total
-    raise SolverError(f"deployment {md.deployment.id!r}: Dinkelbach did not converge in {MAX_ITERATIONS} rounds.")
+    raise SolverError(
+        f"deployment {md.deployment.id!r}: Dinkelbach did not converge in {MAX_ITERATIONS} rounds."
+    )
