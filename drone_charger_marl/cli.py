@@ -9,6 +9,7 @@ from collections.abc import Callable
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import DroneChargerError
+from leaderboard import commands as _lb  # submit, leaderboard, plot, sweep, benchmark
 
 
 def scenario_list(value: str) -> list[str]:
@@ -56,11 +57,12 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------------- evaluate
 def add_evaluate(p: argparse.ArgumentParser) -> None:
-    p.add_argument("name", help="registered competitor (GRD, ...)")
+    p.add_argument("name", help="registered competitor (GRD, OPT, HaDMC, ...; plugins included)")
     p.add_argument("--scenario", type=scenario_list, default=list(C.SCENARIOS), help="name(s) or 'all'")
     p.add_argument("--split", choices=C.SPLITS, default="test")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--checkpoint", default=None, help="learned competitors: checkpoint to load")
+    p.add_argument("--checkpoint", default=None, help="learned competitors: checkpoint to load ('{scenario}' is filled in); "
+                   "default: the reference checkpoint shipped with the competitor")
     p.add_argument("--budget", default=None, help="training budget name recorded in the submission")
     p.add_argument("--out", required=True, help="submission JSON file to write")
 
@@ -110,6 +112,12 @@ COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[a
     "scenarios": (add_scenarios, cmd_scenarios, "table of the standard scenarios"),
     "evaluate": (add_evaluate, cmd_evaluate, "run a competitor on a split, write a submission"),
     "render": (add_render, cmd_render, "draw a deployment with a competitor's schedule to PNG"),
+    "submit": (_lb.add_submit, _lb.guarded(_lb.cmd_submit), "verify submission files by replay and store them"),
+    "leaderboard": (_lb.add_leaderboard, _lb.guarded(_lb.cmd_leaderboard), "print the ranked leaderboard"),
+    "plot": (_lb.add_plot, _lb.guarded(_lb.cmd_plot), "draw the leaderboard's figures to PNG files"),
+    "sweep": (_lb.add_sweep, _lb.guarded(_lb.cmd_sweep), "train -> evaluate -> submit over competitors x scenarios x seeds"),
+    "benchmark": (_lb.add_benchmark, _lb.guarded(_lb.cmd_benchmark),
+                  "evaluate every registered competitor on the test set, store, print the leaderboard"),
 }
 
 

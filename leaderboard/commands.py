@@ -1,0 +1,291 @@
+"""The leaderboard's ``dcmarl`` subcommands: submit, leaderboard, plot, sweep, benchmark.
+
+Each is an ``add_*`` (arguments) / ``cmd_*`` (run) pair that ``drone_charger_marl.cli``
+registers. Refusals print one line and return a non-zero exit code, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+import sys
+from collections.abc import Callable
+from typing import TYPE_CHECKING, Any
+
+from drone_charger_marl import constants as C
+from drone_charger_marl.errors import DroneChargerError, SubmissionError
+
+if TYPE_CHECKING:
+    from leaderboard.store import Store
+
+EXIT_REFUSED = 2
+Command = Callable[[argparse.Namespace], int]
+
+
+def _db_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--db", default=None, help="leaderboard SQLite file (default: $DCMARL_DB or the user data dir)"
+    )
+
+
+def _store(args: argparse.Namespace) -> Store:
+    from leaderboard.store import Store
+
+    return Store(args.db)
+
+
+def seed_list(value: str) -> list[int]:
+    """Comma-separated integers, e.g. ``0,1,2``."""
+    try:
+        seeds = [int(v) for v in value.split(",") if v.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"seeds ({value!r}) must be comma-separated integers, e.g. 0,1,2."
+        ) from None
+    if not seeds:
+        raise argparse.ArgumentTypeError(f"seeds ({value!r}) must name at least one integer.")
+    return seeds
+
+
+def name_list(value: str) -> list[str]:
+    """``all`` or comma-separated competitor names."""
+    from leaderboard.competitors import competitor_names
+
+    return competitor_names() if value == "all" else [v.strip() for v in value.split(",") if v.strip()]
+
+
+# ----------------------------------------------------------------------------------- submit
+def add_submit(p: argparse.ArgumentParser) -> None:
+    p.add_argument("files", nargs="+", help="submission JSON file(s); each is verified and stored on its own")
+    _db_arg(p)
+
+
+def submit_file(store: Store, path: str) -> tuple[bool, str]:
+    """Verify and store one file: (accepted, one-line message)."""
+    from leaderboard.submission import read_submission
+    from leaderboard.verify import verify_submission
+
+    try:
+        v = verify_submission(read_submission(path))
+        sub_id = store.add(v)
+    except SubmissionError as e:
+        return False, f"refused {path}: {e}"
+    objs = [e.metrics["objective"] for e in v.episodes]
+    return True, (
+        f"accepted {path} as #{sub_id}: {v.competitor} {v.version} ({v.kind}), seed {v.seed}, "
+        f"{len(v.scenarios)} scenario(s), {len(objs)} episodes replayed, mean objective {sum(objs) / len(objs):.6f}"
+    )
+
+
+def cmd_submit(args: argparse.Namespace) -> int:
+    store = _store(args)
+    refused = 0
+    for path in args.files:
+        ok, msg = submit_file(store, path)
+        print(msg, file=sys.stdout if ok else sys.stderr)
+        refused += not ok
+    return EXIT_REFUSED if refused else 0
+
+
+# ----------------------------------------------------------------------------------- leaderboard
+def add_leaderboard(p: argparse.ArgumentParser) -> None:
+    from leaderboard.table import FORMATS
+
+    _db_arg(p)
+    p.add_argument("--format", choices=FORMATS, default="rich")
+    p.add_argument("--out", default=None, help="write to this file instead of printing")
+    p.add_argument("--split", choices=C.SPLITS, default="test")
+    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap replicates of each CI")
+    p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
+
+
+def leaderboard_text(args: argparse.Namespace) -> tuple[list[Any], Any]:
+    from leaderboard.plots import png_bytes, summary_figures
+    from leaderboard.ranking import build_rows
+    from leaderboard.scores import optimum_lookup
+    from leaderboard.table import render
+
+    store = _store(args)
+    optimum = optimum_lookup()
+    rows = build_rows(store.episodes(args.split), optimum, n_boot=args.bootstrap, seed=args.seed)
+    figures = None
+    if args.format == "html":
+        figures = {k: png_bytes(f) for k, f in summary_figures(store, optimum, args.split).items()}
+    return rows, render(rows, args.format, figures)
+
+
+def cmd_leaderboard(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    rows, out = leaderboard_text(args)
+    if not rows:
+        print(f"the leaderboard store {str(_store(args).path)!r} holds no {args.split} submissions yet.")
+        return 0
+    if args.format == "rich":
+        console = Console(record=args.out is not None, width=None if sys.stdout.isatty() else 200)
+        console.print(out)
+        if args.out:
+            pathlib.Path(args.out).write_text(console.export_text())
+    elif args.out:
+        pathlib.Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+        pathlib.Path(args.out).write_text(str(out))
+        print(f"wrote {args.out}")
+    else:
+        sys.stdout.write(str(out))
+    return 0
+
+
+# ----------------------------------------------------------------------------------- plot
+def add_plot(p: argparse.ArgumentParser) -> None:
+    from leaderboard.plots import FIGURES
+
+    _db_arg(p)
+    p.add_argument("--out-dir", default="figures", help="folder for the PNG files")
+    p.add_argument("--figures", default="all", help=f"'all' or comma-separated from {list(FIGURES)}")
+    p.add_argument("--competitor", default="GRD", help="map figure: whose schedule to draw")
+    p.add_argument("--deployment", default="SA1/test/000", help="map figure: standard deployment id")
+    p.add_argument("--split", choices=C.SPLITS, default="test")
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from leaderboard.plots import FIGURES, map_figure, summary_figures
+    from leaderboard.scores import optimum_lookup
+
+    wanted = list(FIGURES) if args.figures == "all" else [f.strip() for f in args.figures.split(",")]
+    bad = [f for f in wanted if f not in FIGURES]
+    if bad:
+        raise SubmissionError(f"figures ({args.figures!r}) must be 'all' or names from {list(FIGURES)}.")
+    store = _store(args)
+    figs = summary_figures(store, optimum_lookup(), args.split) if set(wanted) - {"map"} else {}
+    if not figs and set(wanted) - {"map"}:
+        print(f"the leaderboard store {str(store.path)!r} holds no {args.split} submissions yet.")
+        return 0
+    if "map" in wanted:
+        figs["map"] = map_figure(store, args.competitor, args.deployment)
+    out = pathlib.Path(args.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    for name in wanted:
+        path = out / f"{name}.png"
+        figs[name].savefig(path)
+        print(f"wrote {path}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------- sweep
+def add_sweep(p: argparse.ArgumentParser) -> None:
+    from drone_charger_marl.cli import scenario_list
+    from leaderboard.competitors import BUDGETS
+
+    p.add_argument("--competitors", type=name_list, required=True, help="comma-separated names or 'all'")
+    p.add_argument("--scenarios", type=scenario_list, default=list(C.SCENARIOS), help="names or 'all'")
+    p.add_argument("--seeds", type=seed_list, default=[0, 1, 2], help="comma-separated, e.g. 0,1,2")
+    p.add_argument("--budget", choices=list(BUDGETS), default="cpu")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument(
+        "--address", default=None, help="Ray cluster address (ray backend), e.g. auto or ray://host:10001"
+    )
+    p.add_argument("--workers", type=int, default=2, help="local backend: worker processes")
+    p.add_argument("--out-dir", default="runs", help="checkpoints and submission files, one folder per cell")
+    _db_arg(p)
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from collections import Counter
+
+    from leaderboard.sweep import run_sweep
+
+    outcomes = run_sweep(
+        args.competitors,
+        args.scenarios,
+        args.seeds,
+        args.budget,
+        out_dir=args.out_dir,
+        store=_store(args),
+        backend=args.backend,
+        address=args.address,
+        workers=args.workers,
+    )
+    for o in outcomes:
+        if o.status == "failed":
+            print(f"cell {o.cell.label()} failed: {o.detail}", file=sys.stderr)
+    counts = Counter(o.status for o in outcomes)
+    print("sweep: " + ", ".join(f"{counts[k]} {k}" for k in ("stored", "skipped", "duplicate", "failed")))
+    if args.backend == "ray":
+        import ray
+
+        ray.shutdown()
+    return EXIT_REFUSED if counts["failed"] else 0
+
+
+# ----------------------------------------------------------------------------------- benchmark
+def add_benchmark(p: argparse.ArgumentParser) -> None:
+    from drone_charger_marl.cli import scenario_list
+    from leaderboard.table import FORMATS
+
+    _db_arg(p)
+    p.add_argument("--competitors", type=name_list, default=None, help="comma-separated names (default: all)")
+    p.add_argument(
+        "--scenario",
+        dest="scenarios",
+        default=list(C.SCENARIOS),
+        help="names or 'all'",
+        type=scenario_list,
+    )
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out-dir", default="results", help="where the submission files are written")
+    p.add_argument("--format", choices=FORMATS, default="rich")
+    p.add_argument("--out", default=None, help="write the leaderboard to this file")
+    p.add_argument("--bootstrap", type=int, default=2000)
+    p.add_argument("--split", choices=("test",), default="test", help=argparse.SUPPRESS)
+
+
+def cmd_benchmark(args: argparse.Namespace) -> int:
+    """Every registered competitor on the standard test set -> local store -> leaderboard."""
+    from drone_charger_marl.errors import CheckpointError
+    from leaderboard.competitors import competitor_names, get_competitor
+    from leaderboard.submission import evaluate, write_submission
+
+    store = _store(args)
+    refused = 0
+    for name in args.competitors or competitor_names():
+        comp = get_competitor(name)
+        scenarios = []
+        for s in args.scenarios:
+            try:
+                comp.resolve_checkpoint(s)
+                scenarios.append(s)
+            except CheckpointError:
+                pass
+        missing = [s for s in args.scenarios if s not in scenarios]
+        if missing:
+            print(
+                f"note: skipping {name} on {', '.join(missing)}: its reference checkpoints are not shipped yet "
+                f"(train with `dcmarl sweep --competitors {name}`, then `dcmarl submit`)."
+            )
+        if not scenarios:
+            continue
+        sub = evaluate(name, scenarios, "test", seed=args.seed)
+        path = pathlib.Path(args.out_dir) / f"{name}.json"
+        write_submission(sub, path)
+        ok, msg = submit_file(store, str(path))
+        if not ok and "exact duplicate" in msg:
+            print(f"{name}: already in the store ({msg.split(': ', 1)[1]})")
+        else:
+            print(msg, file=sys.stdout if ok else sys.stderr)
+            refused += not ok
+    code = cmd_leaderboard(args)
+    return EXIT_REFUSED if refused else code
+
+
+def guarded(run: Command) -> Command:
+    """Turn file-system errors of a cmd_* into one-line refusals (main() prints DroneChargerError)."""
+
+    def wrapper(args: argparse.Namespace) -> int:
+        try:
+            return run(args)
+        except DroneChargerError:
+            raise
+        except OSError as e:
+            raise SubmissionError(f"{e.strerror or e}: {e.filename}") from None
+
+    return wrapper
