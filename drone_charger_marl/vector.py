@@ -293,13 +293,22 @@ class BatchedSimulator:
 
     # ----------------------------------------------------------------------------- step
     def step(
-        self, a: np.ndarray, tau: np.ndarray, ck: np.ndarray, tau_c: np.ndarray, active: np.ndarray
+        self,
+        a: np.ndarray,
+        tau: np.ndarray,
+        ck: np.ndarray,
+        tau_c: np.ndarray,
+        active: np.ndarray,
+        reset_ids: np.ndarray | None = None,
+        reset_deps: np.ndarray | None = None,
     ) -> dict[str, np.ndarray]:
         """Execute one stage in every env where ``active``; others keep their state.
 
-        ``a`` in {0, 1}, ``ck`` in [0, m) (int64), ``tau``/``tau_c`` finite float64. Returns
-        arrays ``reward``, ``case``, ``tau``/``charge_time`` (applied), ``terminated``,
-        ``truncated`` (meaningful where ``active``). Call ``refresh()`` after any reset.
+        ``a`` in {0, 1}, ``ck`` in [0, m) (int64), ``tau``/``tau_c`` finite float64. Envs in
+        ``reset_ids`` (inactive ones) start a new episode on ``reset_deps`` in the same pass,
+        so masks and observations are refreshed once. Returns arrays ``reward``, ``case``,
+        ``tau``/``charge_time`` (applied), ``terminated``, ``truncated`` (meaningful where
+        ``active``).
         """
         n, m, nn = self.n, self.m, self.num_nodes
         cfg = self.reward_cfg
@@ -381,6 +390,8 @@ class BatchedSimulator:
                 r_chg = np.where(gf * fl >= cfg.xi2 * e_x, 0.0, eff * (cap / e_k) * (tc_cl / dt2))
                 r_end = np.where(clock > 0.0, cfg.xi4 * util / clock, 0.0)
                 r_fail = cfg.xi3 * (n - self.sum_nu)
+        if reset_ids is not None and reset_deps is not None:
+            self.reset(reset_ids, reset_deps)
         self.refresh()
         # Case C: neither the next target nor any charging point is reachable.
         stranded = moved & ~self.can_observe & ~self.reach.any(axis=1)
@@ -521,11 +532,8 @@ class _AutoresetBatch:
             raise RuntimeError("step() called before reset(); call reset() first.")
         restart = self.autoreset
         active = ~restart
-        result = self.sim.step(a, tau, ck, tau_c, active)
         restart_ids = np.flatnonzero(restart)
-        if restart_ids.size:
-            self.sim.reset(restart_ids, self.sampler.draw(restart_ids))
-            self.sim.refresh()
+        result = self.sim.step(a, tau, ck, tau_c, active, restart_ids, self.sampler.draw(restart_ids))
         result["reward"][restart_ids] = 0.0
         self.autoreset = result["terminated"] | result["truncated"]
         return result, active
