@@ -69,7 +69,7 @@ def submit_file(store: Store, path: str) -> tuple[bool, str]:
         v = verify_submission(read_submission(path))
         sub_id = store.add(v)
     except SubmissionError as e:
-        return False, f"refused {path}: {e}"
+        return False, f"refused {path}: {str(e).removeprefix(f'{path}: ')}"
     objs = [e.metrics["objective"] for e in v.episodes]
     return True, (
         f"accepted {path} as #{sub_id}: {v.competitor} {v.version} ({v.kind}), seed {v.seed}, "
