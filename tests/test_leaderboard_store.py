@@ -1,0 +1,182 @@
+"""The SQLite store: one transaction per submission (a failure or a kill mid-insert leaves
+it exactly as before) and concurrent submitters that do not corrupt it."""
+
+from __future__ import annotations
+
+import copy
+import json
+import multiprocessing
+import pathlib
+import sqlite3
+import subprocess
+import sys
+import textwrap
+
+import pytest
+
+from drone_charger_marl.errors import SubmissionError
+from leaderboard import store as store_mod
+from leaderboard.store import Store, default_db_path
+from leaderboard.submission import evaluate, write_submission
+from leaderboard.verify import verify_submission
+
+
+@pytest.fixture(scope="module")
+def sub() -> dict:
+    return evaluate("GRD", ["SA1", "SA2"], "test", seed=0, progress=False)
+
+
+def with_seed(sub: dict, seed: int) -> dict:
+    out = copy.deepcopy(sub)
+    out["seed"] = seed
+    return out
+
+
+def integrity(path: pathlib.Path) -> str:
+    con = sqlite3.connect(path)
+    try:
+        return con.execute("PRAGMA integrity_check").fetchone()[0]
+    finally:
+        con.close()
+
+
+def test_add_and_read_back(tmp_path, sub):
+    st = Store(tmp_path / "a" / "lb.sqlite")
+    assert st.submissions() == [] and st.episodes() == []
+    sub_id = st.add(verify_submission(sub))
+    (s,) = st.submissions()
+    assert (s.id, s.competitor, s.version, s.kind, s.seed, s.verified) == (
+        sub_id,
+        "GRD",
+        "1.0",
+        "heuristic",
+        0,
+        True,
+    )
+    eps = st.episodes()
+    assert len(eps) == 100 and {e["scenario"] for e in eps} == {"SA1", "SA2"}
+    assert st.episodes("train") == []
+    assert st.document(sub_id)["competitor"] == "GRD"
+    with pytest.raises(SubmissionError, match="not in the store"):
+        st.document(999)
+
+
+def test_exception_mid_insert_rolls_back(tmp_path, sub, monkeypatch):
+    st = Store(tmp_path / "lb.sqlite")
+    st.add(verify_submission(sub))
+    before = st.snapshot()
+    real = store_mod._episode_rows
+
+    def broken(sub_id, verified):
+        for k, row in enumerate(real(sub_id, verified)):
+            if k == 60:
+                raise KeyboardInterrupt("interrupted mid-insert")
+            yield row
+
+    monkeypatch.setattr(store_mod, "_episode_rows", broken)
+    with pytest.raises(KeyboardInterrupt):
+        st.add(verify_submission(with_seed(sub, 1)))
+    assert st.snapshot() == before
+    monkeypatch.setattr(store_mod, "_episode_rows", real)
+    assert st.add(verify_submission(with_seed(sub, 1))) == 2  # the lock was released
+
+
+KILLER = textwrap.dedent(
+    """
+    import os, signal, sys
+    from leaderboard import store as store_mod
+    from leaderboard.store import Store
+    from leaderboard.submission import read_submission
+    from leaderboard.verify import verify_submission
+
+    real = store_mod._episode_rows
+    def dying(sub_id, verified):
+        for k, row in enumerate(real(sub_id, verified)):
+            if k == 50:
+                os.kill(os.getpid(), signal.SIGKILL)
+            yield row
+    store_mod._episode_rows = dying
+    Store(sys.argv[1]).add(verify_submission(read_submission(sys.argv[2])))
+    """
+)
+
+
+def test_killed_mid_insert_leaves_store_as_before(tmp_path, sub):
+    db = tmp_path / "lb.sqlite"
+    st = Store(db)
+    st.add(verify_submission(sub))
+    before = st.snapshot()
+    path = tmp_path / "seed1.json"
+    write_submission(with_seed(sub, 1), path)
+    proc = subprocess.run(
+        [sys.executable, "-c", KILLER, str(db), str(path)], capture_output=True, timeout=120
+    )
+    assert proc.returncode == -9, proc.stderr.decode()
+    assert st.snapshot() == before  # the hot journal is rolled back on the next open
+    assert integrity(db) == "ok"
+    assert st.add(verify_submission(with_seed(sub, 1))) == 2
+
+
+def _submit_worker(args: tuple[str, str]) -> str:
+    db, path = args
+    from leaderboard.commands import submit_file
+
+    ok, msg = submit_file(Store(db), path)
+    return ("ok " if ok else "refused ") + msg
+
+
+def test_concurrent_submitters(tmp_path, sub):
+    """Six processes at once: four distinct seeds, two copies of seed 0; four are stored."""
+    db = str(tmp_path / "lb.sqlite")
+    paths = []
+    for k, seed in enumerate([0, 1, 2, 3, 0, 0]):
+        p = tmp_path / f"s{k}.json"
+        write_submission(with_seed(sub, seed), p)
+        paths.append(str(p))
+    with multiprocessing.get_context("spawn").Pool(4) as pool:
+        out = pool.map(_submit_worker, [(db, p) for p in paths])
+    assert sum(o.startswith("ok ") for o in out) == 4
+    assert sum("exact duplicate" in o for o in out) == 2
+    st = Store(db)
+    assert sorted(s.seed for s in st.submissions()) == [0, 1, 2, 3]
+    assert len(st.episodes()) == 4 * 100
+    assert integrity(pathlib.Path(db)) == "ok"
+
+
+def test_default_path_and_env_override(tmp_path, monkeypatch):
+    monkeypatch.delenv("DCMARL_DB", raising=False)
+    assert default_db_path().name == "leaderboard.sqlite"
+    assert "drone-charger-marl" in str(default_db_path())
+    monkeypatch.setenv("DCMARL_DB", str(tmp_path / "x.sqlite"))
+    assert default_db_path() == tmp_path / "x.sqlite"
+    assert Store().path == tmp_path / "x.sqlite"
+
+
+def test_document_is_stored_as_received(tmp_path, sub):
+    st = Store(tmp_path / "lb.sqlite")
+    sub_id = st.add(verify_submission(sub))
+    assert st.document(sub_id) == json.loads(json.dumps(sub))
+
+
+def test_writer_waits_for_a_held_lock(tmp_path, sub):
+    """A submitter that meets another's open transaction waits (busy timeout), then stores."""
+    db = tmp_path / "lb.sqlite"
+    st = Store(db)
+    st.add(verify_submission(sub))
+    path = tmp_path / "seed1.json"
+    write_submission(with_seed(sub, 1), path)
+    holder = sqlite3.connect(db, isolation_level=None)
+    holder.execute("BEGIN IMMEDIATE")
+    code = (
+        "import sys; from leaderboard.commands import submit_file; from leaderboard.store import Store; "
+        "ok, msg = submit_file(Store(sys.argv[1]), sys.argv[2]); print(msg); sys.exit(0 if ok else 1)"
+    )
+    proc = subprocess.Popen([sys.executable, "-c", code, str(db), str(path)], stdout=subprocess.PIPE)
+    try:
+        with pytest.raises(subprocess.TimeoutExpired):
+            proc.wait(timeout=3.0)  # blocked behind the held lock
+    finally:
+        holder.execute("COMMIT")
+        holder.close()
+    assert proc.wait(timeout=60) == 0
+    assert sorted(s.seed for s in st.submissions()) == [0, 1]
