@@ -79,6 +79,99 @@ def time_parallel_env(scenario: str, env_steps: int, seed: int = 0) -> float:
     return env_steps / elapsed
 
 
+def time_sb3_dummy_vec_env(scenario: str, num_envs: int, env_steps: int, seed: int = 0) -> float:
+    """Env-steps/s of SB3's ``DummyVecEnv`` over ``JointEnv`` (what SB3 learners step today)."""
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    from drone_charger_marl.joint import JointEnv
+
+    env = DummyVecEnv([lambda: JointEnv(scenario=scenario) for _ in range(num_envs)])
+    env.seed(seed)
+    env.reset()
+    rng = np.random.default_rng(seed)
+    time_high = float(env.action_space[1].high[0])
+    elapsed, done = 0.0, 0
+    while done < env_steps:
+        mask = np.stack(env.env_method("action_masks")).astype(np.int8)
+        a_dis, times = masked_joint_actions(rng, mask, time_high)
+        actions = list(zip(a_dis.tolist(), times, strict=True))
+        t0 = time.perf_counter()
+        env.step(actions)
+        elapsed += time.perf_counter() - t0
+        done += num_envs
+    return done / elapsed
+
+
+def td3_update_ms(obs_size: int, batch: int = 256, hidden: int = 256, updates: int = 50) -> float:
+    """Milliseconds of one TD3-sized gradient step (twin critic + actor, Adam), one CPU thread.
+
+    A self-contained stand-in for the learners' update (two hidden layers of ``hidden``),
+    to say how much of a one-update-per-stage loop the environment is.
+    """
+    import torch
+    from torch import nn
+
+    def mlp(n_in: int, n_out: int) -> nn.Module:
+        return nn.Sequential(
+            nn.Linear(n_in, hidden), nn.ReLU(), nn.Linear(hidden, hidden), nn.ReLU(), nn.Linear(hidden, n_out)
+        )
+
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)  # one learner process per core; more threads only contend here
+    gen = torch.Generator().manual_seed(0)
+    actor, q1, q2 = mlp(obs_size, 2), mlp(obs_size + 2, 1), mlp(obs_size + 2, 1)
+    opt_a = torch.optim.Adam(actor.parameters(), lr=1e-3)
+    opt_c = torch.optim.Adam([*q1.parameters(), *q2.parameters()], lr=1e-3)
+    obs = torch.rand((batch, obs_size), generator=gen)
+    act = torch.rand((batch, 2), generator=gen)
+    target = torch.rand((batch, 1), generator=gen)
+
+    def step() -> None:
+        x = torch.cat([obs, act], dim=1)
+        loss = ((q1(x) - target) ** 2).mean() + ((q2(x) - target) ** 2).mean()
+        opt_c.zero_grad()
+        loss.backward()
+        opt_c.step()
+        actor_loss = -q1(torch.cat([obs, actor(obs)], dim=1)).mean()
+        opt_a.zero_grad()
+        actor_loss.backward()
+        opt_a.step()
+
+    for _ in range(5):
+        step()
+    t0 = time.perf_counter()
+    for _ in range(updates):
+        step()
+    elapsed = time.perf_counter() - t0
+    torch.set_num_threads(threads)
+    return elapsed / updates * 1e3
+
+
+def collection_report(scenarios: list[str], sizes: list[int], seconds: float) -> None:
+    """Item 3 of issue 7: how much the native env could speed up experience collection."""
+    print("\nexperience collection (issue 7, item 3):")
+    for scenario in scenarios:
+        single = time_parallel_env(scenario, 5000)
+        env = JointVectorEnv(num_envs=1, scenario=scenario)
+        update = td3_update_ms(env.single_observation_space.shape[0])
+        stage_ms = 1e3 / single
+        print(
+            f"  {scenario}: one ParallelEnv stage {1e3 * stage_ms:.1f} us; one TD3-sized update (batch 256, "
+            f"2x256) {update:.2f} ms: at one update per stage the env is "
+            f"{100 * stage_ms / (stage_ms + update):.1f}% of the loop"
+        )
+        for b in sizes:
+            native_env = gym.make_vec(
+                dcm.JOINT_ID, num_envs=b, vectorization_mode="vector_entry_point", scenario=scenario
+            )
+            native = time_vector_env(native_env, 20 * b, seconds)
+            dummy = time_sb3_dummy_vec_env(scenario, b, max(5 * b, 5000))
+            print(
+                f"  {scenario} B={b:5d}: SB3 DummyVecEnv {dummy:9.0f} env-steps/s, native {native:10.0f} "
+                f"({native / dummy:.1f}x)"
+            )
+
+
 def peak_memory_mib(scenario: str, num_envs: int) -> float:
     """Peak traced allocation (MiB) of building, resetting and stepping the native env."""
     rng = np.random.default_rng(0)
@@ -99,6 +192,10 @@ def main() -> None:
     parser.add_argument("--sizes", nargs="+", type=int, default=[256, 1024, 4096])
     parser.add_argument("--sync-env-steps", type=int, default=20_000, help="env-steps per sync run")
     parser.add_argument("--single-steps", type=int, default=20_000, help="steps of the single env")
+    parser.add_argument(
+        "--collection", action="store_true", help="also: SB3 DummyVecEnv and TD3-update cost (item 3)"
+    )
+    parser.add_argument("--collection-sizes", nargs="+", type=int, default=[16, 256])
     args = parser.parse_args()
     print(
         f"{'scenario':8} {'B':>5} {'native/s':>11} {'sync/s':>9} {'single/s':>9} "
@@ -131,6 +228,8 @@ def main() -> None:
             f"goal: native >= {GOAL_RATIO:.0f}x sync at B={GOAL_SIZE} on {GOAL_SCENARIO}: "
             f"{goal_ratio:.1f}x ({verdict})"
         )
+    if args.collection:
+        collection_report(args.scenarios, args.collection_sizes, args.seconds)
 
 
 if __name__ == "__main__":
