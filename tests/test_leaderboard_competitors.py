@@ -1,0 +1,207 @@
+"""The competitor interface and registry (every entry is tested for free), entry-point
+plugins, and the CLI path: evaluate -> submit -> leaderboard / plot, and benchmark."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import textwrap
+
+import pytest
+from test_leaderboard_sweep import TOY, toy_policy, toy_train
+
+from drone_charger_marl.cli import main
+from drone_charger_marl.episodes import replay_stages, run_episode
+from drone_charger_marl.errors import CheckpointError, CompetitorPluginError, ConfigError, UnknownNameError
+from drone_charger_marl.standard_set import get_deployment
+from leaderboard import competitors as reg
+from leaderboard.competitors import BUDGETS, COMPETITORS, Budget, Competitor, get_budget, get_competitor
+from leaderboard.store import Store
+
+
+@pytest.mark.parametrize("name", list(COMPETITORS))
+def test_every_registered_competitor_plays_a_verifiable_episode(name):
+    comp = get_competitor(name)
+    assert comp.name == name and comp.kind in reg.KINDS
+    d = get_deployment("SA1/test/000")
+    try:
+        policy = comp.policy("SA1")
+    except CheckpointError as e:
+        assert comp.is_learned and "no reference checkpoint" in str(e) and "--checkpoint" in str(e)
+        pytest.skip(f"{name}: no reference checkpoint shipped yet")
+    rec = run_episode(policy, d, seed=0)
+    assert replay_stages(d, rec.stages) == rec.metrics
+    if comp.is_learned:
+        assert comp.train is not None
+
+
+def test_unknown_name_lists_the_known_ones():
+    with pytest.raises(UnknownNameError, match=r"\('NoSuch'\) is not registered; known: \[.*'GRD'"):
+        get_competitor("NoSuch")
+    with pytest.raises(UnknownNameError, match="budget"):
+        get_budget("forever")
+
+
+def test_budgets():
+    assert BUDGETS["paper"].env_steps == 8_000_000
+    assert BUDGETS["smoke"].env_steps < BUDGETS["cpu"].env_steps < BUDGETS["paper"].env_steps
+    with pytest.raises(ConfigError, match="env_steps"):
+        Budget("x", 0)
+
+
+def test_competitor_validation():
+    with pytest.raises(ConfigError, match="kind"):
+        Competitor("A", "genius", "1", toy_policy)
+    with pytest.raises(ConfigError, match="name"):
+        Competitor("", "heuristic", "1", toy_policy)
+    with pytest.raises(ConfigError, match="train"):
+        Competitor("A", "learned", "1", toy_policy, train="not callable")  # type: ignore[arg-type]
+    assert TOY.resolve_checkpoint("SR2", "runs/{scenario}/m.pt") == "runs/SR2/m.pt"
+    assert get_competitor("GRD").resolve_checkpoint("SA1") is None
+
+
+PLUGIN = textwrap.dedent(
+    """
+    from leaderboard.competitors import Competitor
+
+    def make(scenario, checkpoint):
+        from baselines.grd import GRDPolicy
+        return GRDPolicy()
+
+    DEMO = Competitor("PluginGRD", "heuristic", "9.9", make, "GRD from another package")
+    NOT_A_COMPETITOR = 42
+    """
+)
+
+
+def test_entry_point_plugin_is_registered(tmp_path, monkeypatch):
+    """A fake installed distribution declaring the entry point, found through sys.path."""
+    (tmp_path / "dcm_plugin_demo.py").write_text(PLUGIN)
+    info = tmp_path / "dcm_plugin_demo-0.1.dist-info"
+    info.mkdir()
+    (info / "METADATA").write_text("Metadata-Version: 2.1\nName: dcm-plugin-demo\nVersion: 0.1\n")
+    (info / "entry_points.txt").write_text(f"[{reg.ENTRY_POINT_GROUP}]\nPluginGRD = dcm_plugin_demo:DEMO\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.setattr(reg, "COMPETITORS", dict(reg.COMPETITORS))
+    monkeypatch.setattr(reg, "_plugins_loaded", False)
+    assert "PluginGRD" in reg.competitor_names()
+    comp = reg.get_competitor("PluginGRD")
+    assert (comp.version, comp.kind) == ("9.9", "heuristic")
+    assert reg.load_plugins() == []  # loaded once
+    (info / "entry_points.txt").write_text(
+        f"[{reg.ENTRY_POINT_GROUP}]\nBad = dcm_plugin_demo:NOT_A_COMPETITOR\n"
+    )
+    with pytest.raises(CompetitorPluginError, match="gives int; it must give"):
+        reg.load_plugins(force=True)
+    (info / "entry_points.txt").write_text(f"[{reg.ENTRY_POINT_GROUP}]\nGone = no_such_module_xyz:X\n")
+    with pytest.raises(CompetitorPluginError, match="failed to load"):
+        reg.load_plugins(force=True)
+
+
+# ----------------------------------------------------------------------------------- CLI path
+@pytest.fixture()
+def toy_registered(monkeypatch):
+    monkeypatch.setitem(COMPETITORS, "Toy", TOY)
+
+
+def test_evaluate_learned_from_checkpoint_then_submit(tmp_path, toy_registered, capsys):
+    for s in ("SA1", "SR1"):
+        (tmp_path / s).mkdir()
+        toy_train(s, BUDGETS["smoke"], 0, tmp_path / s)
+    out, db = tmp_path / "toy.json", str(tmp_path / "lb.sqlite")
+    ckpt = str(tmp_path / "{scenario}" / "toy.json")
+    args = [
+        "evaluate",
+        "Toy",
+        "--scenario",
+        "SA1,SR1",
+        "--checkpoint",
+        ckpt,
+        "--budget",
+        "smoke",
+        "--out",
+        str(out),
+    ]
+    assert main(args) == 0
+    sub = json.loads(out.read_text())
+    assert sub["kind"] == "learned" and sub["budget"] == "smoke"
+    assert sub["results"][1]["checkpoint"] == str(tmp_path / "SR1" / "toy.json")
+    assert main(["submit", str(out), "--db", db]) == 0
+    assert main(["evaluate", "Toy", "--scenario", "SA1", "--out", str(tmp_path / "x.json")]) == 2
+    err = capsys.readouterr().err
+    assert "no reference checkpoint shipped for scenario 'SA1'" in err and "Traceback" not in err
+
+
+def test_benchmark_leaderboard_and_plot(tmp_path, toy_registered, capsys):
+    db, results = str(tmp_path / "lb.sqlite"), str(tmp_path / "results")
+    args = [
+        "benchmark",
+        "--competitors",
+        "GRD,Toy",
+        "--scenario",
+        "SA1,SR1",
+        "--db",
+        db,
+        "--out-dir",
+        results,
+        "--format",
+        "markdown",
+        "--bootstrap",
+        "200",
+    ]
+    assert main(args) == 0
+    out = capsys.readouterr().out
+    assert "note: skipping Toy on SA1, SR1: its reference checkpoints are not shipped yet" in out
+    assert "accepted" in out and "| 1 | GRD |" in out
+    assert main(args) == 0  # run twice: already stored, not an error
+    assert "GRD: already in the store" in capsys.readouterr().out
+    assert len(Store(db).submissions()) == 1
+    for fmt in ("html", "json", "csv", "markdown", "rich"):
+        target = tmp_path / f"board.{fmt}"
+        assert (
+            main(["leaderboard", "--db", db, "--format", fmt, "--out", str(target), "--bootstrap", "100"])
+            == 0
+        )
+        assert "GRD" in target.read_text()
+    assert json.loads((tmp_path / "board.json").read_text())["rows"][0]["competitor"] == "GRD"
+    figs = tmp_path / "figs"
+    assert main(["plot", "--db", db, "--out-dir", str(figs), "--deployment", "SR1/test/002"]) == 0
+    assert sorted(p.name for p in figs.iterdir()) == sorted(f"{f}.png" for f in reg_figures())
+    assert main(["plot", "--db", db, "--figures", "pie"]) == 2
+
+
+def reg_figures() -> tuple[str, ...]:
+    from leaderboard.plots import FIGURES
+
+    return FIGURES
+
+
+def test_leaderboard_of_an_empty_store(tmp_path, capsys):
+    assert main(["leaderboard", "--db", str(tmp_path / "none.sqlite")]) == 0
+    assert "holds no test submissions yet" in capsys.readouterr().out
+
+
+def test_sweep_command_local(tmp_path, capsys):
+    db = str(tmp_path / "lb.sqlite")
+    args = [
+        "sweep",
+        "--competitors",
+        "GRD",
+        "--scenarios",
+        "SA1",
+        "--seeds",
+        "0,1",
+        "--budget",
+        "smoke",
+        "--out-dir",
+        str(tmp_path / "runs"),
+        "--db",
+        db,
+        "--workers",
+        "1",
+    ]
+    assert main(args) == 0
+    assert "2 stored, 0 skipped" in capsys.readouterr().out
+    assert main(args) == 0
+    assert "0 stored, 2 skipped" in capsys.readouterr().out
+    assert pathlib.Path(db).exists()
