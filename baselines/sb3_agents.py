@@ -447,6 +447,10 @@ class SB3Run:
     def _build(self, resume: bool) -> int:
         algo = _algo_class(self.name)
         f = self.files
+        if f["state"].exists() and not resume:
+            raise ConfigError(
+                f"out ({str(self.out_dir)!r}) already holds a run (run_state.pt); pass --resume or another --out."
+            )
         if resume and f["state"].exists():
             saved = load_checkpoint(f["state"], (RUN_STATE_KIND,))
             if (
@@ -470,7 +474,7 @@ class SB3Run:
         )
         return 0
 
-    def train(self, resume: bool = True, progress: bool = False) -> pathlib.Path:
+    def train(self, resume: bool = False, progress: bool = False) -> pathlib.Path:
         """Train to ``cfg.total_steps`` (continuing a checkpoint in ``out_dir`` if ``resume``); the policy path."""
         self.out_dir.mkdir(parents=True, exist_ok=True)
         done = self._build(resume)
@@ -503,7 +507,7 @@ def train(
     cfg: SB3Config,
     seed: int,
     out_dir: str | os.PathLike[str],
-    resume: bool = True,
+    resume: bool = False,
     progress: bool = False,
 ) -> pathlib.Path:
     """Train SB3 baseline ``name`` on ``scenario``'s train split; the best policy's path."""

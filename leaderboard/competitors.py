@@ -131,6 +131,20 @@ COMPETITORS: dict[str, Competitor] = {
 }
 
 
+def _register_baselines() -> None:
+    """The hybrid-action baselines DQN, TD3, PPO-Mask, HPPO and HyAR (docs/baselines.md)."""
+    from baselines.registry import COMPETITOR_NAMES, DESCRIPTIONS, policy_factory, reference_factory, train_factory
+
+    for name in COMPETITOR_NAMES:
+        COMPETITORS[name] = Competitor(
+            name, "learned", "1.0", policy_factory(name), DESCRIPTIONS[name],
+            train=train_factory(name), reference_checkpoint=reference_factory(name),
+        )
+
+
+_register_baselines()
+
+
 def _plugin_competitor(ep: importlib.metadata.EntryPoint) -> Competitor:
     try:
         obj: Any = ep.load()

@@ -154,7 +154,7 @@ class HPPOAgent:
                     sums[key] = sums.get(key, 0.0) + float(v.detach())
                 n_batches += 1
         out = {key: v / max(n_batches, 1) for key, v in sums.items()}
-        out["losses/std_mean"] = float(self.actor.log_std.exp().mean())
+        out["losses/std_mean"] = float(self.actor.log_std.detach().exp().mean())
         return out
 
     def state_dict(self) -> dict[str, Any]:

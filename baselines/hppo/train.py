@@ -174,8 +174,12 @@ class HPPORun:
         self._env_rng = saved["env_rng"]
         return True
 
-    def train(self, resume: bool = True, progress: bool = False) -> pathlib.Path:
+    def train(self, resume: bool = False, progress: bool = False) -> pathlib.Path:
         """Train to ``cfg.total_steps`` (continuing ``out_dir``'s checkpoint if ``resume``); the policy path."""
+        if (self.out_dir / "checkpoint.pt").exists() and not resume:
+            raise ConfigError(
+                f"out ({str(self.out_dir)!r}) already holds a run (checkpoint.pt); pass --resume or another --out."
+            )
         self.out_dir.mkdir(parents=True, exist_ok=True)
         resumed = resume and self._resume()
         c, cfg = self.counters, self.cfg

@@ -1,0 +1,172 @@
+"""HyAR's configuration. Frozen; validated on construction; documented in docs/baselines.md."""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from drone_charger_marl.errors import ConfigError
+
+_POSITIVE_INTS = (
+    "embed_dim",
+    "latent_dim",
+    "policy_delay",
+    "batch_size",
+    "buffer_size",
+    "warmup_steps",
+    "vae_batch_size",
+    "repr_every",
+    "total_steps",
+    "eval_every",
+    "eval_deployments",
+    "checkpoint_every",
+    "bounds_samples",
+)
+_NON_NEGATIVE_INTS = ("pretrain_steps", "repr_steps")
+
+
+@dataclasses.dataclass(frozen=True)
+class HyARConfig:
+    """All of HyAR's settings (HyAR's values where its paper gives them, TD3's otherwise)."""
+
+    embed_dim: int = 6
+    """Size of a discrete action's embedding e (row of the table)."""
+    latent_dim: int = 6
+    """Size of the continuous latent z of the conditional VAE."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden widths of the actor and of each critic."""
+    vae_hidden: tuple[int, ...] = (256, 256)
+    """Hidden widths of the VAE's encoder and decoder."""
+    actor_lr: float = 3e-4
+    """Adam learning rate of the latent actor."""
+    critic_lr: float = 3e-4
+    """Adam learning rate of the twin critic."""
+    gamma: float = 0.995
+    """Discount factor (the paper's lambda)."""
+    tau: float = 5e-3
+    """Soft target update."""
+    policy_delay: int = 2
+    """Critic steps per actor step (TD3)."""
+    batch_size: int = 128
+    """TD3 mini-batch size."""
+    buffer_size: int = 100_000
+    """Replay capacity (shared by the policy and the representation)."""
+    exploration_noise: float = 0.1
+    """Std of the Gaussian noise on the actor's latent output while acting."""
+    target_noise: float = 0.2
+    """TD3 target smoothing noise std."""
+    target_noise_clip: float = 0.5
+    """TD3 target smoothing noise clip."""
+    warmup_steps: int = 5_000
+    """Uniform random actions (over the masked joint actions, u uniform) before the representation is trained."""
+    pretrain_steps: int = 5_000
+    """VAE steps on the warm-up data before policy learning."""
+    vae_lr: float = 1e-4
+    """Adam learning rate of table, encoder and decoder."""
+    vae_batch_size: int = 64
+    """VAE mini-batch size."""
+    repr_every: int = 1_000
+    """During policy learning, train the representation every this many updates..."""
+    repr_steps: int = 50
+    """...for this many VAE steps, then recompute the latent ranges."""
+    kl_weight: float = 0.5
+    """Weight of the KL term of the VAE loss."""
+    dyn_weight: float = 1.0
+    """Weight of the dynamics-prediction term (predicting s' - s) of the VAE loss."""
+    latent_percentile: float = 2.0
+    """Latent-range constraint: the actor's [-1, 1] output maps onto the [p, 100 - p] percentile box of e and z."""
+    bounds_samples: int = 5_000
+    """Replay transitions used to compute that box."""
+    relabel: bool = True
+    """Representation-shift relabelling of the sampled latent actions (off: the ablation HyAR-RSC)."""
+    use_masks: bool = True
+    """Decode the discrete action by nearest embedding among the actions the env's joint mask allows."""
+    total_steps: int = 200_000
+    """Environment steps of training (warm-up included)."""
+    eval_every: int = 5_000
+    """Evaluate on the held-out train deployments every this many steps."""
+    eval_deployments: int = 20
+    """The last this many train deployments are held out for evaluation."""
+    checkpoint_every: int = 5_000
+    """Checkpoint between episodes after every this many steps."""
+    reward: str = "paper"
+    """Training reward of the env (``paper`` | ``sparse``)."""
+
+    def __post_init__(self) -> None:
+        for name in _POSITIVE_INTS + _NON_NEGATIVE_INTS:
+            value, low = getattr(self, name), 0 if name in _NON_NEGATIVE_INTS else 1
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise ConfigError(f"{name} ({value!r}) must be an integer >= {low}.")
+        for name in ("hidden", "vae_hidden"):
+            value = getattr(self, name)
+            if (
+                not isinstance(value, tuple)
+                or not value
+                or not all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in value)
+            ):
+                raise ConfigError(f"{name} ({value!r}) must be a non-empty tuple of positive integers.")
+        for name in ("actor_lr", "critic_lr", "vae_lr", "gamma", "tau"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1].")
+        for name in ("exploration_noise", "target_noise", "target_noise_clip", "kl_weight", "dyn_weight"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
+        if not 0 <= self.latent_percentile < 50:
+            raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
+        for name in ("relabel", "use_masks"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
+        if self.warmup_steps < self.batch_size:
+            raise ConfigError(
+                f"warmup_steps ({self.warmup_steps}) must be >= batch_size ({self.batch_size})."
+            )
+        if self.reward not in ("paper", "sparse"):
+            raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
+
+    @property
+    def action_dim(self) -> int:
+        """Size of the actor's output: [e, z]."""
+        return self.embed_dim + self.latent_dim
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> HyARConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        if set(data) - known:
+            raise ConfigError(
+                f"unknown HyAR config fields {sorted(set(data) - known)}; known: {sorted(known)}."
+            )
+        values = dict(data)
+        for name in ("hidden", "vae_hidden"):
+            if name in values:
+                values[name] = tuple(values[name])
+        return cls(**values)
+
+
+BUDGET_LENGTHS: dict[str, dict[str, int]] = {
+    "smoke": {
+        "warmup_steps": 200,
+        "pretrain_steps": 20,
+        "repr_every": 100,
+        "repr_steps": 5,
+        "batch_size": 32,
+        "vae_batch_size": 32,
+        "buffer_size": 5_000,
+        "bounds_samples": 500,
+        "eval_every": 300,
+        "checkpoint_every": 200,
+        "eval_deployments": 3,
+    },
+    "cpu": {},
+    "paper": {"eval_every": 50_000, "checkpoint_every": 50_000},
+}
+"""HyAR lengths per leaderboard budget (the env-step count comes from the budget)."""
+
+
+def budget_config(budget: str, env_steps: int, **overrides: Any) -> HyARConfig:
+    """The config for a named budget of ``env_steps`` steps, ``overrides`` on top."""
+    if budget not in BUDGET_LENGTHS:
+        raise ConfigError(f"budget ({budget!r}) has no HyAR lengths; known: {sorted(BUDGET_LENGTHS)}.")
+    return HyARConfig(total_steps=env_steps, **{**BUDGET_LENGTHS[budget], **overrides})

@@ -1,0 +1,123 @@
+"""Every learned competitor of the registry: a few hundred training steps, then a policy from the
+returned checkpoint plays test deployments whose traces replay to the same metrics.
+
+Parametrised over the registry's learned entries, so a new learned competitor is tested for free.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+import torch
+
+from drone_charger_marl.episodes import replay_stages, run_episode
+from drone_charger_marl.errors import CheckpointError, ConfigError
+from drone_charger_marl.standard_set import load_deployments
+from leaderboard.competitors import Budget, competitor_names, get_competitor
+
+LEARNED = [n for n in competitor_names() if get_competitor(n).is_learned]
+SMOKE = Budget("smoke", 300, "a few hundred steps: the test budget")
+
+
+@pytest.fixture(autouse=True)
+def _one_thread():
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)
+
+
+@pytest.mark.parametrize("name", LEARNED)
+def test_train_evaluate_replay(name: str, tmp_path) -> None:
+    comp = get_competitor(name)
+    checkpoint = comp.train("SA1", SMOKE, 0, tmp_path / "run", device="cpu", resume=False, progress=False)
+    assert (tmp_path / "run" / "metrics.csv").is_file()
+    policy = comp.make_policy("SA1", str(checkpoint))
+    for d in load_deployments("SA1", "test")[:2]:
+        rec = run_episode(policy, d, seed=0)
+        assert rec.stages, f"{name} played no stage on {d.id}"
+        replayed = replay_stages(d, rec.stages)
+        for key, value in rec.metrics.items():
+            if isinstance(value, float):
+                assert math.isclose(replayed[key], value, rel_tol=1e-9, abs_tol=1e-12), (name, d.id, key)
+            else:
+                assert replayed[key] == value, (name, d.id, key)
+        again = run_episode(comp.make_policy("SA1", str(checkpoint)), d, seed=0)
+        assert again.stages == rec.stages, f"{name}'s policy is not deterministic on {d.id}"
+
+
+@pytest.mark.parametrize("name", [n for n in ("DQN", "HPPO", "HyAR") if n in LEARNED])
+def test_existing_run_needs_resume(name: str, tmp_path) -> None:
+    comp = get_competitor(name)
+    comp.train("SA1", Budget("smoke", 150), 0, tmp_path, device="cpu", resume=False, progress=False)
+    with pytest.raises(ConfigError, match="resume"):
+        comp.train("SA1", Budget("smoke", 150), 0, tmp_path, device="cpu", resume=False, progress=False)
+
+
+@pytest.mark.parametrize("name", [n for n in ("DQN", "TD3", "PPO-Mask", "HPPO", "HyAR") if n in LEARNED])
+def test_wrong_checkpoint_is_refused(name: str, tmp_path) -> None:
+    bogus = tmp_path / "policy.pt"
+    bogus.write_bytes(b"not a checkpoint")
+    with pytest.raises(CheckpointError):
+        get_competitor(name).make_policy("SA1", str(bogus))
+
+
+def test_hppo_resume_repeats_the_uninterrupted_run(tmp_path, monkeypatch) -> None:
+    from baselines.hppo.config import budget_config
+    from baselines.hppo.train import HPPORun
+
+    cfg = budget_config("smoke", 500)
+    HPPORun("SA1", cfg, 3, tmp_path / "a").train()
+    calls = []
+    original = HPPORun.checkpoint
+
+    def interrupted(self) -> None:
+        original(self)
+        calls.append(self.counters["steps"])
+        if len(calls) == 1:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(HPPORun, "checkpoint", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        HPPORun("SA1", cfg, 3, tmp_path / "b").train()
+    monkeypatch.setattr(HPPORun, "checkpoint", original)
+    HPPORun("SA1", cfg, 3, tmp_path / "b").train(resume=True)
+    a = torch.load(tmp_path / "a" / "final.pt", weights_only=True)
+    b = torch.load(tmp_path / "b" / "final.pt", weights_only=True)
+    assert calls[0] < a["steps"] == b["steps"]
+    assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
+
+
+def test_hyar_resume_repeats_the_uninterrupted_run(tmp_path, monkeypatch) -> None:
+    from baselines.common import loop as loop_module
+    from baselines.hyar.config import budget_config
+    from baselines.hyar.train import train
+
+    cfg = budget_config("smoke", 450)
+    train("SA1", cfg, 5, tmp_path / "a", device="cpu")
+    original = loop_module.OffPolicyLoop.run
+    calls = []
+
+    def stop_early(self, progress: bool = True):
+        hook = self.save_checkpoint_hook
+
+        def save_then_stop(state):
+            hook(state)
+            calls.append(self.state.steps)
+            if self.state.steps >= 250:
+                raise KeyboardInterrupt
+
+        self.save_checkpoint_hook = save_then_stop
+        return original(self, progress)
+
+    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", stop_early)
+    with pytest.raises(KeyboardInterrupt):
+        train("SA1", cfg, 5, tmp_path / "b", device="cpu")
+    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", original)
+    train("SA1", cfg, 5, tmp_path / "b", device="cpu", resume=True)
+    a = torch.load(tmp_path / "a" / "policy_last.pt", weights_only=True)
+    b = torch.load(tmp_path / "b" / "policy_last.pt", weights_only=True)
+    assert 250 <= calls[-1] < 450
+    for part in ("actor", "vae"):
+        assert all(torch.equal(a[part][k], b[part][k]) for k in a[part]), part
