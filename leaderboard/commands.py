@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import argparse
 import pathlib
+import sqlite3
 import sys
 from collections.abc import Callable
 from typing import TYPE_CHECKING, Any
@@ -287,5 +288,7 @@ def guarded(run: Command) -> Command:
             raise
         except OSError as e:
             raise SubmissionError(f"{e.strerror or e}: {e.filename}") from None
+        except sqlite3.Error as e:  # e.g. --db names a file that is not an SQLite database
+            raise SubmissionError(f"leaderboard store ({args.db or 'default'}): {e}.") from None
 
     return wrapper

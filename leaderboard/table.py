@@ -33,7 +33,7 @@ def notes(rows: list[LeaderboardRow]) -> list[str]:
     out = [
         f"SPEC {SPEC_VERSION}, test split. Normalised score = objective / optimum per deployment, mean over "
         "scenarios, 95% stratified bootstrap CI over seeds and deployments; IQM = interquartile mean.",
-        "Objectives are x1000 (obj x1e3; per scenario below). Times (flight, obs = observing, chg = charging, "
+        "Objectives are x1000 (obj x1e3: mean over scenarios). Times (flight, obs = observing, chg = charging, "
         "wait = waiting) are means over successful episodes. "
         f"P(>{BASELINE}) = probability of improvement over {BASELINE}.",
     ]

@@ -205,3 +205,12 @@ def test_sweep_command_local(tmp_path, capsys):
     assert main(args) == 0
     assert "0 stored, 2 skipped" in capsys.readouterr().out
     assert pathlib.Path(db).exists()
+
+
+def test_a_file_that_is_not_a_store_is_a_one_line_error(tmp_path, capsys):
+    bad = tmp_path / "notes.sqlite"
+    bad.write_text("not a database")
+    assert main(["leaderboard", "--db", str(bad)]) == 2
+    err = capsys.readouterr().err
+    assert "file is not a database" in err and "Traceback" not in err
+    assert bad.read_text() == "not a database"

@@ -41,7 +41,9 @@ def test_honest_submission_replays_to_its_claims(honest):
     v = verify_submission(honest)
     assert len(v.episodes) == 50 * len(SCENARIOS)
     assert v.scenarios == SCENARIOS
-    claimed = {e["deployment_id"]: e["metrics"]["objective"] for r in honest["results"] for e in r["episodes"]}
+    claimed = {
+        e["deployment_id"]: e["metrics"]["objective"] for r in honest["results"] for e in r["episodes"]
+    }
     assert all(claimed[e.deployment_id] == e.metrics["objective"] for e in v.episodes)
     assert v.kind == "heuristic"
 
