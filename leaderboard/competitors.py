@@ -126,9 +126,47 @@ def _grd(scenario: str, checkpoint: str | None) -> Policy:
     return GRDPolicy()
 
 
+def _opt(scenario: str, checkpoint: str | None) -> Policy:
+    from baselines.optimal import OPTPolicy
+
+    return OPTPolicy()
+
+
+def _grd_ed(scenario: str, checkpoint: str | None) -> Policy:
+    from baselines.grd_ed import GRDEDPolicy
+
+    return GRDEDPolicy()
+
+
 COMPETITORS: dict[str, Competitor] = {
     "GRD": Competitor("GRD", "heuristic", "1.0", _grd, "Greedy scheduler of the paper (SPEC 6)."),
+    "OPT": Competitor(
+        "OPT", "oracle", "1.0", _opt, "Certified optimum: Dinkelbach on an exact leg DP (docs/optimal.md)."
+    ),
+    "GRD-ED": Competitor(
+        "GRD-ED", "heuristic", "1.0", _grd_ed, "GRD's route, charger dispatched right after each charge."
+    ),
 }
+
+
+def _register_hadmc() -> None:
+    """HaDMC and its two ablations (docs/hadmc.md); one entry per variant."""
+    from hadmc.competitor import policy_factory, reference_factory, train_factory
+    from hadmc.config import VARIANT_NAMES
+
+    descriptions = {
+        "full": "HaDMC: TD3 latent policy + embedding table + AAE decoder with mutual learning (paper).",
+        "no_aae": "HaDMC-AAE ablation: no AAE, the latent x is the time itself.",
+        "no_ml": "HaDMC-ML ablation: table and AAE trained apart, unconditioned discriminator.",
+    }
+    for variant, name in VARIANT_NAMES.items():
+        COMPETITORS[name] = Competitor(
+            name, "learned", "1.0", policy_factory(variant), descriptions[variant],
+            train=train_factory(variant), reference_checkpoint=reference_factory(variant),
+        )
+
+
+_register_hadmc()
 
 
 def _register_baselines() -> None:
