@@ -56,17 +56,6 @@ CASE_NAMES = np.array(["obs", "chg", "end", "fail"], dtype=object)
 FAILURE_NONE, FAILURE_DEPLETION, FAILURE_STRANDED = 0, 1, 2
 FAILURE_NAMES = np.array([None, "depletion", "stranded"], dtype=object)
 """``metrics["failure"]`` values by failure code."""
-FLOAT_METRICS = (
-    "objective",
-    "utility",
-    "total_time",
-    "flight_time",
-    "observing_time",
-    "charging_time",
-    "waiting_time",
-)
-INT_METRICS = ("charging_stops", "stages")
-BOOL_METRICS = ("success", "failed", "truncated")
 DEFAULT_DRAW_BLOCK = 64
 
 
@@ -473,7 +462,7 @@ class _AutoresetBatch:
         self._index = {d.id: k for k, d in enumerate(self.deployments)}
 
     def _chosen(self, chosen: Any) -> int:
-        """Index of ``options["deployment"]`` in the table (appended if new)."""
+        """Index of ``options["deployment"]`` among this env's deployments (tables are fixed)."""
         d = get_deployment(chosen) if isinstance(chosen, str) else chosen
         sim = self.sim
         if not isinstance(d, Deployment) or (d.n, d.m) != (sim.n, sim.m):
