@@ -3,14 +3,16 @@
 All three run in the same process on the same scenario with random masked actions drawn
 from the env's own ``action_mask`` (uniform over the allowed joint actions, times uniform
 over [0, 10]); only ``step()`` is timed (action sampling is not), autoresets included.
-The sync env is slow, so it runs fewer steps (``--sync-env-steps`` env-steps per size).
+The sync env is slow, so it runs fewer steps (``--sync-env-steps`` env-steps per size and
+round). Native and sync runs alternate for ``--repeats`` rounds and the medians are
+reported, so a change in machine load affects both sides of a ratio alike.
 Peak memory of the native env is measured separately with ``tracemalloc`` (construction,
 reset and 20 steps), since tracing every allocation would distort the timings.
 
 Goal (issue 7): native >= 50x the sync vector env at B = 4096 on SA4.
 
 Run: ``python benchmarks/vector_throughput.py [--seconds 2] [--scenarios SA1 SA4]
-[--sizes 256 1024 4096] [--sync-env-steps 20000]``
+[--sizes 256 1024 4096] [--sync-env-steps 20000] [--repeats 3] [--collection]``
 """
 
 from __future__ import annotations
@@ -192,6 +194,7 @@ def main() -> None:
     parser.add_argument("--sizes", nargs="+", type=int, default=[256, 1024, 4096])
     parser.add_argument("--sync-env-steps", type=int, default=20_000, help="env-steps per sync run")
     parser.add_argument("--single-steps", type=int, default=20_000, help="steps of the single env")
+    parser.add_argument("--repeats", type=int, default=3, help="interleaved rounds; medians reported")
     parser.add_argument(
         "--collection", action="store_true", help="also: SB3 DummyVecEnv and TD3-update cost (item 3)"
     )
@@ -208,9 +211,12 @@ def main() -> None:
             native_env = gym.make_vec(
                 dcm.JOINT_ID, num_envs=b, vectorization_mode="vector_entry_point", scenario=scenario
             )
-            native = time_vector_env(native_env, 20 * b, args.seconds)
             sync_env = gym.make_vec(dcm.JOINT_ID, num_envs=b, vectorization_mode="sync", scenario=scenario)
-            sync = time_vector_env(sync_env, args.sync_env_steps, 0.0)
+            natives, syncs = [], []
+            for rep in range(args.repeats):  # interleaved, so a load change hits both sides
+                natives.append(time_vector_env(native_env, 20 * b, args.seconds / args.repeats, seed=rep))
+                syncs.append(time_vector_env(sync_env, args.sync_env_steps, 0.0, seed=rep))
+            native, sync = float(np.median(natives)), float(np.median(syncs))
             sync_env.close()
             peak = peak_memory_mib(scenario, b)
             ratio = native / sync

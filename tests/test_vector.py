@@ -18,7 +18,7 @@ from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
 from drone_charger_marl.errors import ConfigError, InvalidActionError, InvalidActionTypeError
 from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.vector import DeploymentSampler, JointVectorEnv, ParallelVectorEnv
-from tests.conftest import hand_deployment
+from conftest import hand_deployment
 
 STYLES = 4
 """Env i acts in style i % 4: 0 masked uniform, 1 GRD (successes), 2 always charge (reaches
