@@ -161,8 +161,13 @@ def _register_hadmc() -> None:
     }
     for variant, name in VARIANT_NAMES.items():
         COMPETITORS[name] = Competitor(
-            name, "learned", "1.0", policy_factory(variant), descriptions[variant],
-            train=train_factory(variant), reference_checkpoint=reference_factory(variant),
+            name,
+            "learned",
+            "1.0",
+            policy_factory(variant),
+            descriptions[variant],
+            train=train_factory(variant),
+            reference_checkpoint=reference_factory(variant),
         )
 
 
@@ -171,12 +176,23 @@ _register_hadmc()
 
 def _register_baselines() -> None:
     """The hybrid-action baselines DQN, TD3, PPO-Mask, HPPO and HyAR (docs/baselines.md)."""
-    from baselines.registry import COMPETITOR_NAMES, DESCRIPTIONS, policy_factory, reference_factory, train_factory
+    from baselines.registry import (
+        COMPETITOR_NAMES,
+        DESCRIPTIONS,
+        policy_factory,
+        reference_factory,
+        train_factory,
+    )
 
     for name in COMPETITOR_NAMES:
         COMPETITORS[name] = Competitor(
-            name, "learned", "1.0", policy_factory(name), DESCRIPTIONS[name],
-            train=train_factory(name), reference_checkpoint=reference_factory(name),
+            name,
+            "learned",
+            "1.0",
+            policy_factory(name),
+            DESCRIPTIONS[name],
+            train=train_factory(name),
+            reference_checkpoint=reference_factory(name),
         )
 
 
