@@ -9,6 +9,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 import pytest
+from conftest import hand_deployment
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode
 
@@ -18,7 +19,6 @@ from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
 from drone_charger_marl.errors import ConfigError, InvalidActionError, InvalidActionTypeError
 from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.vector import DeploymentSampler, JointVectorEnv, ParallelVectorEnv
-from conftest import hand_deployment
 
 STYLES = 4
 """Env i acts in style i % 4: 0 masked uniform, 1 GRD (successes), 2 always charge (reaches
