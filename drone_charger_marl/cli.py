@@ -108,10 +108,59 @@ def cmd_render(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------------- solve
+def add_solve(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--deployment", required=True, help="standard deployment id, e.g. SA1/test/000")
+    p.add_argument("--render", default=None, metavar="OUT.png", help="also draw the optimal schedule to PNG")
+
+
+def cmd_solve(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from baselines.optimal import solve
+    from drone_charger_marl.standard_set import get_deployment
+
+    d = get_deployment(args.deployment)
+    sol = solve(d)
+    table = Table(title=f"OPT on {d.id}: objective {sol.objective:.9f} (gap {sol.gap:.1e}, "
+                        f"{sol.iterations} Dinkelbach rounds)")
+    for col in ("stage", "drone", "target", "tau", "charger to", "tau~"):
+        table.add_column(col, justify="right")
+    done = 0
+    for k, st in enumerate(sol.schedule, 1):
+        (a, tau), (ck, tau_c) = st["drone_0"], st["charger_0"]
+        if a == 1 and done < d.n:
+            done += 1
+            row = ["observe", f"p{done}", f"{tau:.4f}", f"c{ck}", ""]
+        elif a == 1:
+            row = ["fly home", "depot", "", f"c{ck}", ""]
+        else:
+            row = ["charge", f"c{ck}", "", f"c{ck}", f"{tau_c:.4f}"]
+        table.add_row(str(k), *row)
+    console = Console()
+    console.print(table)
+    m = sol.metrics
+    console.print(f"utility {m['utility']:.6f}  time {m['total_time']:.4f} = flight {m['flight_time']:.4f} + "
+                  f"observing {m['observing_time']:.4f} + charging {m['charging_time']:.4f} + waiting "
+                  f"{m['waiting_time']:.4f}; {m['charging_stops']} charging stops")
+    if args.render:
+        from drone_charger_marl.episodes import replay_stages
+        from drone_charger_marl.render import save_map_png
+        from drone_charger_marl.simulator import Simulator
+
+        sim = Simulator(d)
+        replay_stages(d, sol.schedule, sim=sim)
+        save_map_png(sim, args.render, title=f"{d.id} - OPT")
+        console.print(f"wrote {args.render}")
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int], str]] = {
     "scenarios": (add_scenarios, cmd_scenarios, "table of the standard scenarios"),
     "evaluate": (add_evaluate, cmd_evaluate, "run a competitor on a split, write a submission"),
     "render": (add_render, cmd_render, "draw a deployment with a competitor's schedule to PNG"),
+    "solve": (add_solve, cmd_solve, "print the certified optimal schedule of a deployment (--render PNG)"),
     "submit": (_lb.add_submit, _lb.guarded(_lb.cmd_submit), "verify submission files by replay and store them"),
     "leaderboard": (_lb.add_leaderboard, _lb.guarded(_lb.cmd_leaderboard), "print the ranked leaderboard"),
     "plot": (_lb.add_plot, _lb.guarded(_lb.cmd_plot), "draw the leaderboard's figures to PNG files"),
