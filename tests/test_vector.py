@@ -197,24 +197,37 @@ def test_same_seed_same_trajectory_and_seed_lists() -> None:
 
 
 def test_reset_options_match_sync() -> None:
+    """options["deployment"], then autoresets drawing from the stream; reset_mask with seed lists."""
     kwargs = {"scenario": "SA1", "split": "test"}
     ref = gym.make_vec(dcm.JOINT_ID, num_envs=4, vectorization_mode="sync", **kwargs)
     ours = gym.make_vec(dcm.JOINT_ID, num_envs=4, vectorization_mode="vector_entry_point", **kwargs)
+    rng = np.random.default_rng(3)
+    styles = np.array([0, 3, 0, 3])  # short episodes: several autoresets per env
+
+    def step_both(steps: int, info: dict[str, Any]) -> dict[str, Any]:
+        for _ in range(steps):
+            actions = joint_actions(rng, info["action_mask"], ours.m, styles)
+            *out_ref, info_ref = ref.step(actions)
+            *out, info = ours.step(actions)
+            for name, want, got in zip(("obs", "reward", "term", "trunc"), out_ref, out, strict=True):
+                assert_values_equal(want, got, name)
+            assert_infos_equal(info_ref, info)
+        return info
+
     for options in ({"deployment": "SA1/test/003"}, None):
         obs_ref, info_ref = ref.reset(seed=1, options=options)
         obs, info = ours.reset(seed=1, options=options)
-        np.testing.assert_array_equal(obs_ref, obs)
+        assert_values_equal(obs_ref, obs, "obs")
         assert_infos_equal(info_ref, info)
-    rng = np.random.default_rng(3)
-    for _ in range(5):
-        actions = joint_actions(rng, info["action_mask"], ours.m, np.zeros(4, int))
-        ref.step(actions)
-        *_out, info = ours.step(actions)
+        if options is not None:
+            assert set(ours.sim.deployment_ids[ours.sim.dep]) == {"SA1/test/003"}
+        info = step_both(30, info)
     mask = np.array([True, False, True, False])
     obs_ref, info_ref = ref.reset(seed=[20, None, 22, None], options={"reset_mask": mask.copy()})
     obs, info = ours.reset(seed=[20, None, 22, None], options={"reset_mask": mask.copy()})
-    np.testing.assert_array_equal(obs_ref, obs)
+    assert_values_equal(obs_ref, obs, "obs")
     assert_infos_equal(info_ref, info)
+    step_both(30, info)
 
 
 def test_parallel_vector_env_matches_parallel_envs() -> None:
