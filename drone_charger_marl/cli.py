@@ -156,11 +156,79 @@ def cmd_solve(args: argparse.Namespace) -> int:
     return 0
 
 
+# ----------------------------------------------------------------------------------- train
+def add_train(p: argparse.ArgumentParser) -> None:
+    p.add_argument("name", help="a learned competitor (HaDMC, HaDMC-AAE, HaDMC-ML, DQN, ...)")
+    p.add_argument("--scenario", required=True, choices=C.SCENARIOS)
+    p.add_argument("--budget", default="cpu", help="leaderboard training budget (smoke, cpu, paper)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, help="run directory (checkpoints, logs, policy)")
+    p.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda")
+    p.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    from drone_charger_marl.errors import ConfigError
+    from leaderboard.competitors import get_budget, get_competitor
+
+    comp = get_competitor(args.name)
+    if comp.train is None:
+        raise ConfigError(f"competitor {comp.name!r} ({comp.kind}) is not trainable; train a learned one.")
+    path = comp.train(args.scenario, get_budget(args.budget), args.seed, args.out, device=args.device,
+                      resume=args.resume, progress=not args.no_progress)
+    print(f"{comp.name} {args.scenario} seed {args.seed}: wrote {path}")
+    return 0
+
+
+# ----------------------------------------------------------------------------------- latent-study
+def int_range_list(value: str) -> list[int]:
+    """``1-19``, ``2,6,14`` or a mix (``1-4,8``) -> sorted distinct positive integers."""
+    out: set[int] = set()
+    try:
+        for part in (v.strip() for v in value.split(",") if v.strip()):
+            lo, _, hi = part.partition("-")
+            a, b = int(lo), int(hi) if hi else int(lo)
+            out.update(range(a, b + 1))
+    except ValueError:
+        out = set()
+    if not out or min(out) < 1:
+        raise argparse.ArgumentTypeError(f"value ({value!r}) must list positive integers, e.g. '1-19' or '2,6,14'.")
+    return sorted(out)
+
+
+def add_latent_study(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--scenario", default="SA4", choices=C.SCENARIOS)
+    p.add_argument("--kappa1", type=int_range_list, default=list(range(1, 20)), help="sizes of z, e.g. 1-19")
+    p.add_argument("--kappa2", type=int_range_list, default=list(range(1, 20)), help="sizes of x, e.g. 1-19")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--samples", type=int, default=10_000, help="uniform latent samples per cell")
+    p.add_argument("--out", required=True, help="directory for latent_study.csv and latent_study.png")
+
+
+def cmd_latent_study(args: argparse.Namespace) -> int:
+    import pathlib
+
+    from hadmc.config import HaDMCConfig
+    from hadmc.latent_study import latent_study
+
+    out = pathlib.Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    study = latent_study(args.scenario, args.kappa1, args.kappa2, HaDMCConfig(), seed=args.seed,
+                         samples=args.samples)
+    study.to_csv(out / "latent_study.csv")
+    study.plot(out / "latent_study.png")
+    print(f"latent study {args.scenario}: wrote {out / 'latent_study.csv'} and {out / 'latent_study.png'}")
+    return 0
+
+
 COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int], str]] = {
     "scenarios": (add_scenarios, cmd_scenarios, "table of the standard scenarios"),
     "evaluate": (add_evaluate, cmd_evaluate, "run a competitor on a split, write a submission"),
     "render": (add_render, cmd_render, "draw a deployment with a competitor's schedule to PNG"),
     "solve": (add_solve, cmd_solve, "print the certified optimal schedule of a deployment (--render PNG)"),
+    "train": (add_train, cmd_train, "train a learned competitor on one scenario (checkpoints, logs, --resume)"),
+    "latent-study": (add_latent_study, cmd_latent_study, "HaDMC's latent-dimension study as heatmaps"),
     "submit": (_lb.add_submit, _lb.guarded(_lb.cmd_submit), "verify submission files by replay and store them"),
     "leaderboard": (_lb.add_leaderboard, _lb.guarded(_lb.cmd_leaderboard), "print the ranked leaderboard"),
     "plot": (_lb.add_plot, _lb.guarded(_lb.cmd_plot), "draw the leaderboard's figures to PNG files"),
