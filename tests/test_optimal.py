@@ -173,3 +173,31 @@ def test_milp_back_to_back_stops_matches_dp() -> None:
 def test_milp_two_stops_per_gap_matches_dp_slow(ident: str) -> None:
     d = get_deployment(ident)
     assert solve_milp(d, max_stops=2).objective == pytest.approx(solve(d).objective, rel=1e-6)
+
+
+def test_cli_solve_prints_the_schedule_and_renders(tmp_path, capsys) -> None:  # noqa: ANN001
+    from drone_charger_marl import cli
+
+    out = tmp_path / "opt.png"
+    assert cli.main(["solve", "--deployment", "SR2/test/019", "--render", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert f"{optimal_objective('SR2/test/019'):.9f}" in text and "fly home" in text
+    assert out.stat().st_size > 1000
+    assert cli.main(["solve", "--deployment", "SR2/test/999"]) == 2
+    assert "SR2/test/999" in capsys.readouterr().err
+
+
+def test_evaluate_opt_and_grd_ed_submissions() -> None:
+    from leaderboard.competitors import get_competitor
+    from leaderboard.submission import evaluate
+
+    assert get_competitor("OPT").is_oracle and get_competitor("GRD-ED").kind == "heuristic"
+    sub = evaluate("OPT", ["SR1"], "test", progress=False)
+    episodes = sub["results"][0]["episodes"]
+    assert len(episodes) == 50
+    for ep in episodes:
+        assert ep["metrics"]["objective"] == pytest.approx(optimal_objective(ep["deployment_id"]), rel=1e-12)
+        assert (
+            replay_stages(get_deployment(ep["deployment_id"]), ep["stages"])["objective"]
+            == ep["metrics"]["objective"]
+        )

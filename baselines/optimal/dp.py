@@ -155,6 +155,7 @@ class LegGraph:
             if a < n and gf * (near_to[a] + md.poi_path(a, n) + td[m + n - 1, 0]) + go * omin > e:
                 break
             fin.append((np.full(cps.size, a), cps, flight[cps], np.full(cps.size, omin), hi[cps]))
+        fin.reverse()  # fewest layers first: among equal values argmax prefers a direct way home
         self.fin_layer, self.fin_cp, self.fin_flight, self.fin_omin, self.fin_ohi = (
             np.concatenate([f[k] for f in fin]) for k in range(5)
         )

@@ -79,7 +79,11 @@ class HybridMILP:
             here = m + g - 1 if g > 0 else 0  # node of position g (the depot at g = 0)
             there = m + g if g < n else 0  # node of position g + 1
             # Layered flow: source (r = 0), slots r = 1..R (one node per charging point), sink.
-            nodes = [(0, here)] + [(r, c) for r in range(1, max_stops + 1) for c in range(m)] + [(max_stops + 1, there)]
+            nodes = (
+                [(0, here)]
+                + [(r, c) for r in range(1, max_stops + 1) for c in range(m)]
+                + [(max_stops + 1, there)]
+            )
             arcs = {}
             for (r1, u), (r2, v) in itertools.product(nodes, nodes):
                 # (a second stop at the same point right after the first is the same stop)
@@ -92,9 +96,11 @@ class HybridMILP:
                 rhs = 1.0 if node[0] == 0 else (-1.0 if node[0] == max_stops + 1 else 0.0)
                 h.addConstr(h.qsum(out_f, 0.0) - h.qsum(in_f, 0.0) == rhs)
 
-            def inflow(r: int, c: int | None = None) -> tuple[object, object]:
+            def inflow(r: int, c: int | None = None, arcs: dict = arcs) -> tuple[object, object]:
                 """(sum of arc flows, sum of arc flight times) into layer r (node c)."""
-                sel = [(x, td[u, v]) for (_, u, r2, v), x in arcs.items() if r2 == r and (c is None or v == c)]
+                sel = [
+                    (x, td[u, v]) for (_, u, r2, v), x in arcs.items() if r2 == r and (c is None or v == c)
+                ]
                 return h.qsum([x for x, _ in sel], 0.0), h.qsum([x * float(t) for x, t in sel], 0.0)
 
             for r in range(1, max_stops + 1):
@@ -159,7 +165,9 @@ class HybridMILP:
         h.maximize(self.utility - lam * self.finish)
         status = h.getModelStatus()
         if status != highspy.HighsModelStatus.kOptimal:
-            raise SolverError(f"MILP for {self.model.deployment.id!r} ended with {h.modelStatusToString(status)}.")
+            raise SolverError(
+                f"MILP for {self.model.deployment.id!r} ended with {h.modelStatusToString(status)}."
+            )
         tau = np.array(h.vals(self.tau))
         utility = float(tau.sum() / self.model.tau_max_sum)
         finish = float(h.val(self.finish))

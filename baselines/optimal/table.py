@@ -19,7 +19,10 @@ from drone_charger_marl.standard_set import load_deployments
 def compute_optima() -> dict[str, float]:
     """Solve every standard deployment (train and test of every scenario)."""
     return {
-        d.id: solve(d).objective for s in C.SCENARIOS for split in C.SPLITS for d in load_deployments(s, split)
+        d.id: solve(d).objective
+        for s in C.SCENARIOS
+        for split in C.SPLITS
+        for d in load_deployments(s, split)
     }
 
 
