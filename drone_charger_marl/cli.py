@@ -201,9 +201,13 @@ def add_latent_study(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", default="SA4", choices=C.SCENARIOS)
     p.add_argument("--kappa1", type=int_range_list, default=list(range(1, 20)), help="sizes of z, e.g. 1-19")
     p.add_argument("--kappa2", type=int_range_list, default=list(range(1, 20)), help="sizes of x, e.g. 1-19")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--pretrain-steps", type=int, default=200, help="decoder pre-training steps per cell")
+    p.add_argument("--pretrain-buffer", type=int, default=20_000, help="random transitions in R_pi")
     p.add_argument("--samples", type=int, default=10_000, help="uniform latent samples per cell")
+    p.add_argument("--bins", type=int, default=20, help="bins counting the AAE's continuous output")
+    p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="directory for latent_study.csv and latent_study.png")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
 def cmd_latent_study(args: argparse.Namespace) -> int:
@@ -212,13 +216,20 @@ def cmd_latent_study(args: argparse.Namespace) -> int:
     from hadmc.config import HaDMCConfig
     from hadmc.latent_study import latent_study
 
+    base = HaDMCConfig(pretrain_steps=args.pretrain_steps, pretrain_buffer_size=args.pretrain_buffer)
+    study = latent_study(
+        args.scenario, args.kappa1, args.kappa2, base, seed=args.seed, samples=args.samples, bins=args.bins,
+        progress=not args.no_progress,
+    )
     out = pathlib.Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    study = latent_study(args.scenario, args.kappa1, args.kappa2, HaDMCConfig(), seed=args.seed,
-                         samples=args.samples)
     study.to_csv(out / "latent_study.csv")
     study.plot(out / "latent_study.png")
-    print(f"latent study {args.scenario}: wrote {out / 'latent_study.csv'} and {out / 'latent_study.png'}")
+    i, j = divmod(int(study.table_variance.argmin()), len(study.kappa2))
+    print(
+        f"latent study {args.scenario}: lowest table variance at kappa1={study.kappa1[i]}, "
+        f"kappa2={study.kappa2[j]}; wrote {out / 'latent_study.csv'} and {out / 'latent_study.png'}"
+    )
     return 0
 
 

@@ -1,0 +1,87 @@
+"""HaDMC as an off-policy agent: latent actor + twin critic (TD3) on top of the action decoder."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from baselines.common.networks import TwinCritic, kaiming_init
+from baselines.common.replay import ReplayBuffer
+from baselines.common.seeding import Generators
+from baselines.common.td3 import TD3, TD3Hyperparameters
+from hadmc.actions import TimeRanges
+from hadmc.config import HaDMCConfig
+from hadmc.decoder import ActionDecoder
+from hadmc.networks import LatentActor
+
+
+def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Generator) -> ActionDecoder:
+    """Table (N(0,1) clipped) and, unless HaDMC-AAE, a Kaiming-initialised AAE."""
+    cond_dim = cfg.kappa1 + obs_dim if cfg.mutual_learning else 0
+    decoder = ActionDecoder(
+        2 * m, cfg.kappa1, cfg.kappa2, cfg.decoder_hidden, cond_dim, cfg.uses_aae, generator
+    )
+    if decoder.aae is not None:
+        kaiming_init(decoder.aae, generator)
+    return decoder
+
+
+def build_actor(cfg: HaDMCConfig, obs_dim: int, generator: torch.Generator) -> LatentActor:
+    actor = LatentActor(obs_dim, cfg.kappa1, cfg.x_dim, cfg.hidden)
+    kaiming_init(actor, generator)
+    return actor
+
+
+class HaDMCAgent:
+    """Acts with latent actions decoded into joint hybrid actions; learns with TD3 on (s, [z, x])."""
+
+    def __init__(
+        self, cfg: HaDMCConfig, obs_dim: int, ranges: TimeRanges, gens: Generators, device: torch.device
+    ) -> None:
+        self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
+        self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
+        actor = build_actor(cfg, obs_dim, gens.torch)
+        critic = TwinCritic(obs_dim, cfg.kappa1 + cfg.x_dim, cfg.hidden)
+        kaiming_init(critic, gens.torch)
+        hp = TD3Hyperparameters(
+            actor_lr=cfg.lr,
+            critic_lr=cfg.lr,
+            gamma=cfg.gamma,
+            tau=cfg.tau,
+            policy_delay=cfg.policy_delay,
+            target_noise=cfg.target_noise,
+            target_noise_clip=cfg.target_noise_clip,
+        )
+        self.td3 = TD3(actor, critic, hp, gens.torch, device)
+        self.latent_dim = cfg.kappa1 + cfg.x_dim
+
+    @torch.no_grad()
+    def latent(self, obs: np.ndarray) -> np.ndarray:
+        return self.td3.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].cpu().numpy()
+
+    def to_env_action(self, latent: np.ndarray, mask: np.ndarray | None) -> tuple[int, np.ndarray]:
+        a_dis, u = self.decoder.decode_one(latent, mask, self.cfg.kappa1)
+        return a_dis, np.array([self.ranges.to_time(a_dis, u)], dtype=np.float32)
+
+    def explore(self, obs: np.ndarray, mask: np.ndarray) -> tuple[tuple[int, np.ndarray], np.ndarray]:
+        """Gaussian noise sigma on every element of z and x, clipped back to [-1, 1]."""
+        latent = self.latent(obs)
+        noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
+        latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
+        return self.to_env_action(latent, mask), latent
+
+    def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
+        return self.to_env_action(self.latent(obs), mask)
+
+    def update(self, replay: ReplayBuffer) -> dict[str, float]:
+        return self.td3.update(replay.sample(self.cfg.batch_size, self.gens.numpy, self.device))
+
+    def state_dict(self) -> dict[str, Any]:
+        return {"td3": self.td3.state_dict(), "decoder": self.decoder.state_dict()}
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        self.td3.load_state_dict(state["td3"])
+        self.decoder.load_state_dict(state["decoder"])
+        self.decoder.refresh_cache()

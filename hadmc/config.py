@@ -1,0 +1,188 @@
+"""HaDMC's configuration: every hyperparameter of the paper's Table "Setup for model training".
+
+Defaults are the paper's values; where the paper gives none (network widths, the decoder's
+learning rate, the target-noise clip, the latent bounds) the choice is documented in
+docs/hadmc.md. ``budget_config`` scales the lengths to a named leaderboard budget.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from drone_charger_marl.errors import ConfigError
+
+VARIANTS = ("full", "no_aae", "no_ml")
+"""``full``: HaDMC; ``no_aae``: HaDMC-AAE (no AAE); ``no_ml``: HaDMC-ML (no mutual learning)."""
+
+VARIANT_NAMES = {"full": "HaDMC", "no_aae": "HaDMC-AAE", "no_ml": "HaDMC-ML"}
+"""Leaderboard name of each variant."""
+
+
+@dataclasses.dataclass(frozen=True)
+class HaDMCConfig:
+    """All of HaDMC's settings. Frozen; validated on construction."""
+
+    variant: str = "full"
+    """Which model: one of ``VARIANTS``."""
+    kappa1: int = 6
+    """Size of the latent discrete action z and of each embedding-table row."""
+    kappa2: int = 14
+    """Size of the latent continuous action x and of the AAE's code h (HaDMC-AAE uses 1: x is the time)."""
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden widths of the actor trunk and of each critic (not given by the paper)."""
+    decoder_hidden: tuple[int, ...] = (128, 128)
+    """Hidden widths of the AAE's encoder, decoder and discriminator (not given by the paper)."""
+    lr: float = 4e-5
+    """Learning rate eta of actor and critics."""
+    gamma: float = 0.995
+    """Discount ratio lambda."""
+    tau: float = 5e-3
+    """Soft-update coefficient delta of the target networks."""
+    policy_delay: int = 30
+    """Critic steps per actor step and target update."""
+    batch_size: int = 256
+    """Policy mini-batch b_mu (also the number of tuples collected before updates start)."""
+    buffer_size: int = 10_000
+    """Capacity of the policy replay buffer R_mu."""
+    exploration_noise: float = 0.1
+    """Std sigma of the Gaussian noise on every element of z and x while acting."""
+    target_noise: float = 0.4
+    """Std sigma' of the target policy's smoothing noise."""
+    target_noise_clip: float = 0.5
+    """That noise is clipped to [-clip, clip] (the paper says "clipped", not to what: TD3's 0.5)."""
+    pretrain_buffer_size: int = 100_000
+    """Capacity of R_pi, filled by a uniform random policy over valid (a_dis, a_con)."""
+    pretrain_steps: int = 200_000
+    """Decoder pre-training steps n_pi."""
+    pretrain_batch_size: int = 1024
+    """Decoder mini-batch b_pi."""
+    decoder_lr: float = 1e-3
+    """Adam learning rate of table, encoder, decoder and discriminator (not given by the paper)."""
+    alpha1: float = 0.5
+    """Weight of the embedding term in the reconstruction loss L1."""
+    alpha2: float = 0.5
+    """Weight of the encoder-code term in the discriminator loss L2."""
+    latent_percentile: float = 2.0
+    """x in [-1, 1] is mapped onto [p, 100 - p] percentiles of the encoder's codes, per dimension."""
+    total_steps: int = 8_000_000
+    """Environment steps n_mu of policy training."""
+    eval_every: int = 20_000
+    """Evaluate on the held-out train deployments every this many steps."""
+    eval_deployments: int = 20
+    """The last this many train deployments are held out for evaluation (one greedy episode each)."""
+    checkpoint_every: int = 20_000
+    """Checkpoint between episodes after every this many steps."""
+    reward: str = "paper"
+    """Training reward of the env (``paper``: SPEC 5's four cases; ``sparse``)."""
+
+    def __post_init__(self) -> None:
+        if self.variant not in VARIANTS:
+            raise ConfigError(f"variant ({self.variant!r}) must be one of {VARIANTS}.")
+        positive_ints = (
+            "kappa1",
+            "kappa2",
+            "policy_delay",
+            "batch_size",
+            "buffer_size",
+            "pretrain_buffer_size",
+            "pretrain_batch_size",
+            "total_steps",
+            "eval_every",
+            "eval_deployments",
+            "checkpoint_every",
+        )
+        for name in positive_ints:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{name} ({value!r}) must be a positive integer.")
+        if (
+            isinstance(self.pretrain_steps, bool)
+            or not isinstance(self.pretrain_steps, int)
+            or self.pretrain_steps < 0
+        ):
+            raise ConfigError(f"pretrain_steps ({self.pretrain_steps!r}) must be an integer >= 0.")
+        for name in ("hidden", "decoder_hidden"):
+            value = getattr(self, name)
+            if (
+                not isinstance(value, tuple)
+                or not value
+                or not all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in value)
+            ):
+                raise ConfigError(f"{name} ({value!r}) must be a non-empty tuple of positive integers.")
+        for name in ("lr", "decoder_lr", "tau"):
+            if not 0 < getattr(self, name) <= 1:
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1].")
+        if not 0 < self.gamma <= 1:
+            raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
+        for name in ("alpha1", "alpha2"):
+            if not 0 < getattr(self, name) < 1:
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1) (the paper's range).")
+        for name in ("exploration_noise", "target_noise", "target_noise_clip"):
+            if getattr(self, name) < 0:
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
+        if not 0 <= self.latent_percentile < 50:
+            raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
+        if self.reward not in ("paper", "sparse"):
+            raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
+
+    @property
+    def uses_aae(self) -> bool:
+        """HaDMC-AAE has no AAE: x is read as the time directly."""
+        return self.variant != "no_aae"
+
+    @property
+    def mutual_learning(self) -> bool:
+        """Only full HaDMC lets L1 train the table and conditions the discriminator on (a_emb, s)."""
+        return self.variant == "full"
+
+    @property
+    def x_dim(self) -> int:
+        """Size of the actor's x head."""
+        return self.kappa2 if self.uses_aae else 1
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> HaDMCConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(data) - known
+        if unknown:
+            raise ConfigError(f"unknown HaDMC config fields {sorted(unknown)}; known: {sorted(known)}.")
+        values = dict(data)
+        for name in ("hidden", "decoder_hidden"):
+            if name in values:
+                values[name] = tuple(values[name])
+        return cls(**values)
+
+
+BUDGET_LENGTHS: dict[str, dict[str, Any]] = {
+    # smoke checks the pipeline end to end in seconds, so it also shrinks the networks and the batch
+    "smoke": {
+        "hidden": (64, 64),
+        "decoder_hidden": (32, 32),
+        "batch_size": 64,
+        "pretrain_buffer_size": 2_000,
+        "pretrain_steps": 20,
+        "pretrain_batch_size": 256,
+        "eval_every": 500,
+        "checkpoint_every": 200,
+        "eval_deployments": 3,
+    },
+    "cpu": {
+        "pretrain_buffer_size": 20_000,
+        "pretrain_steps": 2_000,
+        "eval_every": 5_000,
+        "checkpoint_every": 5_000,
+    },
+    "paper": {},
+}
+"""HaDMC-specific settings per leaderboard budget (the env-step count comes from the budget itself)."""
+
+
+def budget_config(budget: str, env_steps: int, variant: str = "full", **overrides: Any) -> HaDMCConfig:
+    """The config for a named budget of ``env_steps`` policy steps, with ``overrides`` on top."""
+    if budget not in BUDGET_LENGTHS:
+        raise ConfigError(f"budget ({budget!r}) has no HaDMC lengths; known: {sorted(BUDGET_LENGTHS)}.")
+    return HaDMCConfig(variant=variant, total_steps=env_steps, **{**BUDGET_LENGTHS[budget], **overrides})

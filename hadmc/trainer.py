@@ -1,0 +1,198 @@
+"""Training HaDMC (Algorithm 1): initialise, pre-train the decoder, train the latent policy.
+
+Files under ``out_dir``: ``checkpoint.pt`` (the whole run, for ``--resume``), ``policy.pt``
+(the best policy on the held-out train deployments; what the leaderboard loads),
+``policy_last.pt``, ``metrics.csv`` + ``tb/`` (policy phase), ``pretrain/`` (decoder phase
+logs) and ``config.json``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import pathlib
+from typing import Any
+
+import torch
+
+from baselines.common.checkpoint import load_checkpoint, save_checkpoint
+from baselines.common.device import select_device
+from baselines.common.logger import RunLogger
+from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop
+from baselines.common.replay import ReplayBuffer
+from baselines.common.seeding import make_generators
+from drone_charger_marl import constants as C
+from drone_charger_marl.errors import CheckpointError, ConfigError
+from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.standard_set import load_deployments
+from hadmc.actions import TimeRanges
+from hadmc.agent import HaDMCAgent
+from hadmc.config import HaDMCConfig
+from hadmc.policy import save_policy
+from hadmc.pretrain import DecoderTrainer, collect_random_transitions
+
+RUN_KIND = "hadmc-run"
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainResult:
+    policy_path: pathlib.Path
+    """Best policy on the held-out train deployments."""
+    state: LoopState
+    """Final counters (steps, episodes, updates, best objective)."""
+
+
+def split_train_deployments(scenario: str, holdout: int) -> tuple[list, list]:
+    """(deployments to train on, the last ``holdout`` train deployments held out for evaluation)."""
+    deps = load_deployments(scenario, "train")
+    if not 0 < holdout < len(deps):
+        raise ConfigError(
+            f"eval_deployments ({holdout}) must be in [1, {len(deps) - 1}] for {len(deps)} train deployments."
+        )
+    return deps[:-holdout], deps[-holdout:]
+
+
+def train_hadmc(
+    scenario: str,
+    cfg: HaDMCConfig,
+    seed: int,
+    out_dir: str | pathlib.Path,
+    *,
+    device: str = "auto",
+    resume: bool = False,
+    progress: bool = True,
+) -> TrainResult:
+    """Train one HaDMC variant on ``scenario``'s train split; resumable from ``out_dir/checkpoint.pt``."""
+    if scenario not in C.SCENARIO_SIZES:
+        raise ConfigError(f"scenario ({scenario!r}) must be one of {list(C.SCENARIOS)}.")
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+        raise ConfigError(f"seed ({seed!r}) must be a non-negative integer.")
+    torch.set_num_threads(1)
+    dev = select_device(device)
+    out = pathlib.Path(out_dir)
+    ckpt_path = out / "checkpoint.pt"
+    saved: dict[str, Any] | None = None
+    if ckpt_path.exists():
+        if not resume:
+            raise ConfigError(
+                f"out ({str(out)!r}) already holds a run (checkpoint.pt); pass --resume or another --out."
+            )
+        saved = load_checkpoint(ckpt_path, (RUN_KIND,))
+        _check_same_run(saved, scenario, cfg, seed, ckpt_path)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(
+        json.dumps({"scenario": scenario, "seed": seed, "config": cfg.to_dict()}, indent=2)
+    )
+
+    # --- one seeding block: every random draw below comes from these generators.
+    gens = make_generators(seed)
+    train_deps, eval_deps = split_train_deployments(scenario, cfg.eval_deployments)
+    env = JointEnv(deployments=train_deps, reward=cfg.reward)
+    obs_dim = int(env.observation_space.shape[0])
+    ranges = TimeRanges.from_params(env.m, train_deps[0].params)
+    agent = HaDMCAgent(cfg, obs_dim, ranges, gens, dev)
+    replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
+    loop_cfg = LoopConfig(
+        total_steps=cfg.total_steps,
+        learning_starts=cfg.batch_size,
+        eval_every=cfg.eval_every,
+        checkpoint_every=cfg.checkpoint_every,
+        log_every=min(1000, cfg.eval_every),
+    )
+
+    def save_run(loop_state: dict[str, Any]) -> None:
+        save_checkpoint(
+            ckpt_path,
+            RUN_KIND,
+            {
+                "scenario": scenario,
+                "seed": seed,
+                "config": cfg.to_dict(),
+                "agent": agent.state_dict(),
+                "replay": replay.state_dict(),
+                "generators": gens.state_dict(),
+                "loop": loop_state,
+            },
+        )
+
+    def save_best(scalars: dict[str, float]) -> None:
+        save_policy(
+            out / "policy.pt",
+            cfg,
+            scenario,
+            obs_dim,
+            ranges,
+            agent.td3.actor,
+            agent.decoder,
+            {"step": loop.state.steps, "seed": seed, **scalars},
+        )
+
+    if saved is None:
+        if cfg.uses_aae:
+            _pretrain_decoder(agent, env, cfg, gens, dev, out, seed)
+        loop = OffPolicyLoop(
+            env, agent, replay, loop_cfg, gens, RunLogger(out), eval_deps, save_run, save_best, seed
+        )
+        save_run(loop.state_dict())  # the decoder phase is never redone after this point
+    else:
+        agent.load_state_dict(saved["agent"])
+        replay.load_state_dict(saved["replay"])
+        gens.load_state_dict(saved["generators"])
+        logger = RunLogger(out, resume_step=int(saved["loop"]["counters"]["steps"]))
+        loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
+        loop.load_state_dict(saved["loop"])
+    try:
+        state = loop.run(progress=progress) if loop.state.steps < cfg.total_steps else loop.state
+    finally:
+        loop.logger.close()
+    if not (out / "policy.pt").exists():  # every evaluation scored below the initial best of -1 (impossible)
+        save_best({"eval/objective": float("nan")})
+    save_policy(
+        out / "policy_last.pt",
+        cfg,
+        scenario,
+        obs_dim,
+        ranges,
+        agent.td3.actor,
+        agent.decoder,
+        {"step": state.steps, "seed": seed},
+    )
+    return TrainResult(out / "policy.pt", state)
+
+
+def _pretrain_decoder(
+    agent: HaDMCAgent,
+    env: JointEnv,
+    cfg: HaDMCConfig,
+    gens: Any,
+    dev: torch.device,
+    out: pathlib.Path,
+    seed: int,
+) -> None:
+    data = collect_random_transitions(env, cfg.pretrain_buffer_size, gens.numpy, seed)
+    trainer = DecoderTrainer(agent.decoder, cfg, gens.torch, dev)
+    logger = RunLogger(out / "pretrain")
+    try:
+        trainer.fit(data, cfg.pretrain_steps, gens.numpy, log=logger.log)
+    finally:
+        logger.close()
+    trainer.fix_latent_bounds(data)
+
+
+def _check_same_run(
+    saved: dict[str, Any], scenario: str, cfg: HaDMCConfig, seed: int, path: pathlib.Path
+) -> None:
+    if saved.get("scenario") != scenario or saved.get("seed") != seed:
+        raise CheckpointError(
+            f"checkpoint ({str(path)!r}) is for scenario {saved.get('scenario')!r}, seed {saved.get('seed')!r}; "
+            f"this run asks for {scenario!r}, seed {seed}."
+        )
+    theirs, ours = saved.get("config", {}), cfg.to_dict()
+    ours = {k: list(v) if isinstance(v, tuple) else v for k, v in ours.items()}
+    theirs = {k: list(v) if isinstance(v, tuple) else v for k, v in theirs.items()}
+    diff = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))
+    if diff:
+        raise CheckpointError(
+            f"checkpoint ({str(path)!r}) was written with a different config ({', '.join(f'{k}: {theirs.get(k)!r} vs {ours.get(k)!r}' for k in diff)}); "
+            "resume with the same budget and variant."
+        )
