@@ -23,7 +23,11 @@ def _load() -> dict[str, float]:
         doc = json.loads(OPTIMA_FILE.read_text())
     except (OSError, json.JSONDecodeError) as e:
         raise DeploymentError(f"optima file {OPTIMA_FILE} cannot be read: {e}") from e
-    if not isinstance(doc, dict) or doc.get("spec") != SPEC_VERSION or not isinstance(doc.get("optima"), dict):
+    if (
+        not isinstance(doc, dict)
+        or doc.get("spec") != SPEC_VERSION
+        or not isinstance(doc.get("optima"), dict)
+    ):
         raise DeploymentError(
             f"optima file {OPTIMA_FILE} must be {{'spec': {SPEC_VERSION!r}, 'optima': {{id: objective}}}}."
         )
