@@ -27,9 +27,9 @@ def hadmc_steps_per_second(scenario: str, steps: int, hidden: tuple[int, ...], s
     from baselines.common.loop import LoopConfig, OffPolicyLoop
     from baselines.common.replay import ReplayBuffer
     from baselines.common.seeding import make_generators
+    from baselines.common.time_map import TimeMap
     from drone_charger_marl.joint import JointEnv
     from drone_charger_marl.standard_set import load_deployments
-    from hadmc.actions import TimeRanges
     from hadmc.agent import HaDMCAgent
     from hadmc.config import HaDMCConfig
 
@@ -38,7 +38,7 @@ def hadmc_steps_per_second(scenario: str, steps: int, hidden: tuple[int, ...], s
     env = JointEnv(deployments=deps)
     obs_dim = int(env.observation_space.shape[0])
     gens = make_generators(seed)
-    agent = HaDMCAgent(cfg, obs_dim, TimeRanges.from_params(env.m, deps[0].params), gens, torch.device("cpu"))
+    agent = HaDMCAgent(cfg, obs_dim, TimeMap.from_params(env.m, deps[0].params), gens, torch.device("cpu"))
     replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
     never = 10 * steps
     loop_cfg = LoopConfig(

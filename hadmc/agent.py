@@ -11,7 +11,7 @@ from baselines.common.networks import TwinCritic, kaiming_init
 from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import Generators
 from baselines.common.td3 import TD3, TD3Hyperparameters
-from hadmc.actions import TimeRanges
+from baselines.common.time_map import TimeMap
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder
 from hadmc.networks import LatentActor
@@ -38,7 +38,7 @@ class HaDMCAgent:
     """Acts with latent actions decoded into joint hybrid actions; learns with TD3 on (s, [z, x])."""
 
     def __init__(
-        self, cfg: HaDMCConfig, obs_dim: int, ranges: TimeRanges, gens: Generators, device: torch.device
+        self, cfg: HaDMCConfig, obs_dim: int, ranges: TimeMap, gens: Generators, device: torch.device
     ) -> None:
         self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)

@@ -18,12 +18,12 @@ import torch
 from tqdm.auto import tqdm
 
 from baselines.common.seeding import make_generators
+from baselines.common.splits import train_eval_split
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
 from hadmc.agent import build_decoder
 from hadmc.config import HaDMCConfig
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
-from hadmc.trainer import split_train_deployments
 
 
 @dataclasses.dataclass(frozen=True)
@@ -89,7 +89,7 @@ def latent_study(
     if samples < 1 or bins < 1:
         raise ConfigError(f"samples ({samples}) and bins ({bins}) must be >= 1.")
     torch.set_num_threads(1)
-    train_deps, _ = split_train_deployments(scenario, base.eval_deployments)
+    train_deps, _ = train_eval_split(scenario, base.eval_deployments)
     env = JointEnv(deployments=train_deps)
     obs_dim, k = int(env.observation_space.shape[0]), 2 * env.m
     data = collect_random_transitions(env, base.pretrain_buffer_size, np.random.default_rng(seed), seed)

@@ -14,11 +14,12 @@ import numpy as np
 import torch
 
 from baselines.common.checkpoint import load_checkpoint, save_checkpoint
+from baselines.common.joint_policy import joint_to_parallel
+from baselines.common.time_map import TimeMap
 from drone_charger_marl import constants as C
-from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
+from drone_charger_marl.env import DRONE, DroneChargerParallelEnv
 from drone_charger_marl.errors import CheckpointError
-from drone_charger_marl.joint import joint_mask, split_joint
-from hadmc.actions import TimeRanges
+from drone_charger_marl.joint import joint_mask
 from hadmc.agent import build_actor, build_decoder
 from hadmc.config import HaDMCConfig
 
@@ -32,7 +33,7 @@ def save_policy(
     cfg: HaDMCConfig,
     scenario: str,
     obs_dim: int,
-    ranges: TimeRanges,
+    ranges: TimeMap,
     actor: torch.nn.Module,
     decoder: torch.nn.Module,
     info: dict[str, Any],
@@ -63,7 +64,7 @@ class HaDMCPolicy:
             self.cfg = HaDMCConfig.from_dict(data["config"])
             self.scenario = str(data["scenario"])
             r = data["ranges"]
-            self.ranges = TimeRanges(int(r["m"]), tuple(r["observe"]), tuple(r["charge"]))
+            self.ranges = TimeMap(int(r["m"]), tuple(r["observe"]), tuple(r["charge"]))
             gen = torch.Generator().manual_seed(0)  # weights are overwritten below
             self.actor = build_actor(self.cfg, int(data["obs_dim"]), gen)
             self.decoder = build_decoder(self.cfg, int(data["obs_dim"]), self.ranges.m, gen)
@@ -93,13 +94,4 @@ class HaDMCPolicy:
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
         a_dis, time = self.joint_action(observations[DRONE], joint_mask(infos, self.ranges.m))
-        a, ck = split_joint(a_dis, self.ranges.m)
-        if a == 1:
-            return {
-                DRONE: (1, np.array([time], dtype=np.float32)),
-                CHARGER: (ck, np.array([0.0], dtype=np.float32)),
-            }
-        return {
-            DRONE: (0, np.array([0.0], dtype=np.float32)),
-            CHARGER: (ck, np.array([time], dtype=np.float32)),
-        }
+        return joint_to_parallel(a_dis, time, self.ranges.m)

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.common.time_map import TimeMap
 from drone_charger_marl.joint import JointEnv
-from hadmc.actions import TimeRanges
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder
 from hadmc.losses import discriminator_loss, encoder_adversarial_loss, reconstruction_loss
@@ -39,7 +39,7 @@ class PretrainData:
 
 def collect_random_transitions(env: JointEnv, size: int, rng: np.random.Generator, seed: int) -> PretrainData:
     """``size`` transitions of the uniform random policy on ``env`` (deployments drawn per episode)."""
-    ranges = TimeRanges.from_params(env.m, env.parallel.deployments[0].params)
+    ranges = TimeMap.from_params(env.m, env.parallel.deployments[0].params)
     obs_buf = np.zeros((size, env.observation_space.shape[0]), dtype=np.float32)
     a_buf = np.zeros(size, dtype=np.int64)
     u_buf = np.zeros(size, dtype=np.float32)

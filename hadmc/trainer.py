@@ -21,11 +21,11 @@ from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop
 from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import make_generators
+from baselines.common.splits import train_eval_split
+from baselines.common.time_map import TimeMap
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
-from drone_charger_marl.standard_set import load_deployments
-from hadmc.actions import TimeRanges
 from hadmc.agent import HaDMCAgent
 from hadmc.config import HaDMCConfig
 from hadmc.policy import save_policy
@@ -40,16 +40,6 @@ class TrainResult:
     """Best policy on the held-out train deployments."""
     state: LoopState
     """Final counters (steps, episodes, updates, best objective)."""
-
-
-def split_train_deployments(scenario: str, holdout: int) -> tuple[list, list]:
-    """(deployments to train on, the last ``holdout`` train deployments held out for evaluation)."""
-    deps = load_deployments(scenario, "train")
-    if not 0 < holdout < len(deps):
-        raise ConfigError(
-            f"eval_deployments ({holdout}) must be in [1, {len(deps) - 1}] for {len(deps)} train deployments."
-        )
-    return deps[:-holdout], deps[-holdout:]
 
 
 def train_hadmc(
@@ -86,10 +76,10 @@ def train_hadmc(
 
     # --- one seeding block: every random draw below comes from these generators.
     gens = make_generators(seed)
-    train_deps, eval_deps = split_train_deployments(scenario, cfg.eval_deployments)
+    train_deps, eval_deps = train_eval_split(scenario, cfg.eval_deployments)
     env = JointEnv(deployments=train_deps, reward=cfg.reward)
     obs_dim = int(env.observation_space.shape[0])
-    ranges = TimeRanges.from_params(env.m, train_deps[0].params)
+    ranges = TimeMap.from_params(env.m, train_deps[0].params)
     agent = HaDMCAgent(cfg, obs_dim, ranges, gens, dev)
     replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
     loop_cfg = LoopConfig(

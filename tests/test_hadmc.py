@@ -10,11 +10,11 @@ import torch
 
 import drone_charger_marl.cli as cli
 from baselines.common.seeding import make_generators
+from baselines.common.time_map import TimeMap
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.actions import TimeRanges
 from hadmc.agent import HaDMCAgent, build_decoder
 from hadmc.competitor import make_policy
 from hadmc.config import VARIANT_NAMES, HaDMCConfig, budget_config
@@ -133,7 +133,7 @@ def test_losses_match_hand_computation() -> None:
 
 
 def test_time_ranges_map_u_onto_the_chosen_actions_range() -> None:
-    r = TimeRanges(4, (4.0, 8.0), (0.0, 10.0))
+    r = TimeMap(4, (4.0, 8.0), (0.0, 10.0))
     assert r.to_time(4, -1.0) == 4.0 and r.to_time(7, 1.0) == 8.0  # a_dis >= m observes
     assert r.to_time(0, -1.0) == 0.0 and r.to_time(3, 0.0) == 5.0  # a_dis < m charges
     assert r.to_time(5, 3.0) == 8.0  # clipped
@@ -155,7 +155,7 @@ def test_random_transitions_are_valid_uniform_actions() -> None:
     obs, info = env.reset(seed=0)
     for i in range(5):
         assert np.array_equal(obs, data.obs[i]) and info["action_mask"][data.a_dis[i]] == 1
-        ranges = TimeRanges.from_params(env.m, env.parallel.deployments[0].params)
+        ranges = TimeMap.from_params(env.m, env.parallel.deployments[0].params)
         obs, _, term, trunc, info = env.step(
             (int(data.a_dis[i]), np.array([ranges.to_time(int(data.a_dis[i]), float(data.u[i]))], np.float32))
         )
@@ -196,7 +196,7 @@ def test_agent_actions_obey_the_mask_and_ranges() -> None:
     agent = HaDMCAgent(
         cfg,
         78,
-        TimeRanges.from_params(4, env.parallel.deployments[0].params),
+        TimeMap.from_params(4, env.parallel.deployments[0].params),
         make_generators(1),
         torch.device("cpu"),
     )
