@@ -68,9 +68,9 @@ class DecoderTrainer:
         recon_params = list(aae.encoder.parameters()) + list(aae.decoder.parameters())
         if cfg.mutual_learning:
             recon_params += list(decoder.table.parameters())
-        self.recon_opt = torch.optim.Adam(recon_params, lr=cfg.decoder_lr)
-        self.disc_opt = torch.optim.Adam(aae.discriminator.parameters(), lr=cfg.decoder_lr)
-        self.adv_opt = torch.optim.Adam(aae.encoder.parameters(), lr=cfg.decoder_lr)
+        self.recon_opt = torch.optim.Adam(recon_params, lr=cfg.decoder_lr, fused=True)
+        self.disc_opt = torch.optim.Adam(aae.discriminator.parameters(), lr=cfg.decoder_lr, fused=True)
+        self.adv_opt = torch.optim.Adam(aae.encoder.parameters(), lr=cfg.decoder_lr, fused=True)
         self.steps = 0
 
     def step(self, obs: torch.Tensor, a_dis: torch.Tensor, u: torch.Tensor) -> dict[str, float]:

@@ -3,7 +3,8 @@
 The actor is any module mapping observations to actions in [-1, 1]^d (HaDMC's emits the two
 latent vectors z and x concatenated). Per ``update``: one critic step on the clipped
 double-Q target with clipped Gaussian target-policy smoothing; every ``policy_delay``
-critic steps, one actor step and a soft update of all three target networks.
+critic steps, one actor step and a soft update of all three target networks. Adam runs fused
+(one kernel for all parameters; several times faster than the per-tensor loop on CPU).
 """
 
 from __future__ import annotations
@@ -75,8 +76,8 @@ class TD3:
         self.critic = critic.to(device)
         self.actor_target = copy.deepcopy(self.actor).requires_grad_(False)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
-        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.actor_lr)
-        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.critic_lr)
+        self.actor_opt = torch.optim.Adam(self.actor.parameters(), lr=hp.actor_lr, fused=True)
+        self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.critic_lr, fused=True)
         self.critic_updates = 0
         self.last_actor_loss = float("nan")
 
