@@ -17,6 +17,8 @@ from baselines.common.seeding import make_generators
 from baselines.common.td3 import TD3, TD3Hyperparameters, soft_update
 from drone_charger_marl.errors import CheckpointError, ConfigError
 
+torch.set_num_threads(1)  # as in training: tiny networks are slower with threads on a shared 2-core machine
+
 
 def test_replay_ring_buffer_overwrites_oldest_and_round_trips() -> None:
     buf = ReplayBuffer(3, obs_dim=2, action_dim=1)
@@ -159,7 +161,8 @@ def test_td3_critic_learns_the_terminal_reward() -> None:
     batch["done"] = torch.ones(32, 1)
     for _ in range(1500):
         td3.update(batch)
-    q1, q2 = td3.critic(batch["obs"], batch["action"])
+    with torch.no_grad():
+        q1, q2 = td3.critic(batch["obs"], batch["action"])
     assert float((q1 - 2.5).abs().max()) < 0.1 and float((q2 - 2.5).abs().max()) < 0.1
 
 
