@@ -20,7 +20,7 @@ from baselines.common.device import select_device
 from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop
 from baselines.common.replay import ReplayBuffer
-from baselines.common.seeding import make_generators
+from baselines.common.seeding import Generators, make_generators
 from baselines.common.splits import train_eval_split
 from baselines.common.time_map import TimeMap
 from drone_charger_marl import constants as C
@@ -154,7 +154,7 @@ def _pretrain_decoder(
     agent: HaDMCAgent,
     env: JointEnv,
     cfg: HaDMCConfig,
-    gens: Any,
+    gens: Generators,
     dev: torch.device,
     out: pathlib.Path,
     seed: int,
