@@ -218,7 +218,13 @@ def cmd_latent_study(args: argparse.Namespace) -> int:
 
     base = HaDMCConfig(pretrain_steps=args.pretrain_steps, pretrain_buffer_size=args.pretrain_buffer)
     study = latent_study(
-        args.scenario, args.kappa1, args.kappa2, base, seed=args.seed, samples=args.samples, bins=args.bins,
+        args.scenario,
+        args.kappa1,
+        args.kappa2,
+        base,
+        seed=args.seed,
+        samples=args.samples,
+        bins=args.bins,
         progress=not args.no_progress,
     )
     out = pathlib.Path(args.out)
