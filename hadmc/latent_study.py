@@ -40,7 +40,9 @@ class LatentStudy:
         lines = ["kappa1,kappa2,table_variance,aae_variance"]
         for i, k1 in enumerate(self.kappa1):
             for j, k2 in enumerate(self.kappa2):
-                lines.append(f"{k1},{k2},{self.table_variance[i, j]!r},{self.aae_variance[i, j]!r}")
+                lines.append(
+                    f"{k1},{k2},{float(self.table_variance[i, j])!r},{float(self.aae_variance[i, j])!r}"
+                )
         pathlib.Path(path).write_text("\n".join(lines) + "\n")
 
     def plot(self, path: str | pathlib.Path) -> None:

@@ -319,9 +319,10 @@ def test_latent_study_grid(tmp_path) -> None:
     assert study.table_variance[0].mean() > study.table_variance[1].mean()
     study.to_csv(tmp_path / "s.csv")
     study.plot(tmp_path / "s.png")
-    assert (
-        len((tmp_path / "s.csv").read_text().splitlines()) == 5 and (tmp_path / "s.png").stat().st_size > 1000
-    )
+    assert (tmp_path / "s.png").stat().st_size > 1000
+    rows = [line.split(",") for line in (tmp_path / "s.csv").read_text().splitlines()[1:]]
+    assert len(rows) == 4
+    assert [float(v) for v in rows[0][2:]] == [study.table_variance[0, 0], study.aae_variance[0, 0]]
     with pytest.raises(ConfigError, match="kappa1"):
         latent_study("SA1", [], [1], base)
 
