@@ -19,7 +19,9 @@ def scenario_list(value: str) -> list[str]:
     names = [v.strip() for v in value.split(",") if v.strip()]
     bad = [v for v in names if v not in C.SCENARIO_SIZES]
     if bad or not names:
-        raise argparse.ArgumentTypeError(f"scenario ({value!r}) must be 'all' or names from {list(C.SCENARIOS)}.")
+        raise argparse.ArgumentTypeError(
+            f"scenario ({value!r}) must be 'all' or names from {list(C.SCENARIOS)}."
+        )
     return names
 
 
@@ -61,8 +63,12 @@ def add_evaluate(p: argparse.ArgumentParser) -> None:
     p.add_argument("--scenario", type=scenario_list, default=list(C.SCENARIOS), help="name(s) or 'all'")
     p.add_argument("--split", choices=C.SPLITS, default="test")
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--checkpoint", default=None, help="learned competitors: checkpoint to load ('{scenario}' is filled in); "
-                   "default: the reference checkpoint shipped with the competitor")
+    p.add_argument(
+        "--checkpoint",
+        default=None,
+        help="learned competitors: checkpoint to load ('{scenario}' is filled in); "
+        "default: the reference checkpoint shipped with the competitor",
+    )
     p.add_argument("--budget", default=None, help="training budget name recorded in the submission")
     p.add_argument("--out", required=True, help="submission JSON file to write")
 
@@ -72,14 +78,17 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     from leaderboard.submission import evaluate, write_submission
 
-    sub = evaluate(args.name, args.scenario, args.split, seed=args.seed, checkpoint=args.checkpoint,
-                   budget=args.budget)
+    sub = evaluate(
+        args.name, args.scenario, args.split, seed=args.seed, checkpoint=args.checkpoint, budget=args.budget
+    )
     write_submission(sub, args.out)
     for res in sub["results"]:
         objs = [e["metrics"]["objective"] for e in res["episodes"]]
         ok = sum(e["metrics"]["success"] for e in res["episodes"])
-        print(f"{args.name} {res['scenario']}/{res['split']}: mean objective {np.mean(objs):.6f}, "
-              f"success {ok}/{len(objs)}")
+        print(
+            f"{args.name} {res['scenario']}/{res['split']}: mean objective {np.mean(objs):.6f}, "
+            f"success {ok}/{len(objs)}"
+        )
     print(f"wrote {args.out}")
     return 0
 
@@ -103,8 +112,10 @@ def cmd_render(args: argparse.Namespace) -> int:
     env = DroneChargerParallelEnv(deployment=d)
     rec = run_episode(get_competitor(args.competitor).make_policy(d.scenario, args.checkpoint), d, env=env)
     save_map_png(env.sim, args.out, title=f"{d.id} - {args.competitor}")
-    print(f"{args.competitor} on {d.id}: objective {rec.metrics['objective']:.6f}, "
-          f"success {rec.metrics['success']}; wrote {args.out}")
+    print(
+        f"{args.competitor} on {d.id}: objective {rec.metrics['objective']:.6f}, "
+        f"success {rec.metrics['success']}; wrote {args.out}"
+    )
     return 0
 
 
@@ -123,8 +134,10 @@ def cmd_solve(args: argparse.Namespace) -> int:
 
     d = get_deployment(args.deployment)
     sol = solve(d)
-    table = Table(title=f"OPT on {d.id}: objective {sol.objective:.9f} (gap {sol.gap:.1e}, "
-                        f"{sol.iterations} Dinkelbach rounds)")
+    table = Table(
+        title=f"OPT on {d.id}: objective {sol.objective:.9f} (gap {sol.gap:.1e}, "
+        f"{sol.iterations} Dinkelbach rounds)"
+    )
     for col in ("stage", "drone", "target", "tau", "charger to", "tau~"):
         table.add_column(col, justify="right")
     done = 0
@@ -141,9 +154,11 @@ def cmd_solve(args: argparse.Namespace) -> int:
     console = Console()
     console.print(table)
     m = sol.metrics
-    console.print(f"utility {m['utility']:.6f}  time {m['total_time']:.4f} = flight {m['flight_time']:.4f} + "
-                  f"observing {m['observing_time']:.4f} + charging {m['charging_time']:.4f} + waiting "
-                  f"{m['waiting_time']:.4f}; {m['charging_stops']} charging stops")
+    console.print(
+        f"utility {m['utility']:.6f}  time {m['total_time']:.4f} = flight {m['flight_time']:.4f} + "
+        f"observing {m['observing_time']:.4f} + charging {m['charging_time']:.4f} + waiting "
+        f"{m['waiting_time']:.4f}; {m['charging_stops']} charging stops"
+    )
     if args.render:
         from drone_charger_marl.episodes import replay_stages
         from drone_charger_marl.render import save_map_png
@@ -175,8 +190,15 @@ def cmd_train(args: argparse.Namespace) -> int:
     comp = get_competitor(args.name)
     if comp.train is None:
         raise ConfigError(f"competitor {comp.name!r} ({comp.kind}) is not trainable; train a learned one.")
-    path = comp.train(args.scenario, get_budget(args.budget), args.seed, args.out, device=args.device,
-                      resume=args.resume, progress=not args.no_progress)
+    path = comp.train(
+        args.scenario,
+        get_budget(args.budget),
+        args.seed,
+        args.out,
+        device=args.device,
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
     print(f"{comp.name} {args.scenario} seed {args.seed}: wrote {path}")
     return 0
 
@@ -193,7 +215,9 @@ def int_range_list(value: str) -> list[int]:
     except ValueError:
         out = set()
     if not out or min(out) < 1:
-        raise argparse.ArgumentTypeError(f"value ({value!r}) must list positive integers, e.g. '1-19' or '2,6,14'.")
+        raise argparse.ArgumentTypeError(
+            f"value ({value!r}) must list positive integers, e.g. '1-19' or '2,6,14'."
+        )
     return sorted(out)
 
 
@@ -239,19 +263,36 @@ def cmd_latent_study(args: argparse.Namespace) -> int:
     return 0
 
 
-COMMANDS: dict[str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int], str]] = {
+COMMANDS: dict[
+    str, tuple[Callable[[argparse.ArgumentParser], None], Callable[[argparse.Namespace], int], str]
+] = {
     "scenarios": (add_scenarios, cmd_scenarios, "table of the standard scenarios"),
     "evaluate": (add_evaluate, cmd_evaluate, "run a competitor on a split, write a submission"),
     "render": (add_render, cmd_render, "draw a deployment with a competitor's schedule to PNG"),
     "solve": (add_solve, cmd_solve, "print the certified optimal schedule of a deployment (--render PNG)"),
-    "train": (add_train, cmd_train, "train a learned competitor on one scenario (checkpoints, logs, --resume)"),
+    "train": (
+        add_train,
+        cmd_train,
+        "train a learned competitor on one scenario (checkpoints, logs, --resume)",
+    ),
     "latent-study": (add_latent_study, cmd_latent_study, "HaDMC's latent-dimension study as heatmaps"),
-    "submit": (_lb.add_submit, _lb.guarded(_lb.cmd_submit), "verify submission files by replay and store them"),
+    "submit": (
+        _lb.add_submit,
+        _lb.guarded(_lb.cmd_submit),
+        "verify submission files by replay and store them",
+    ),
     "leaderboard": (_lb.add_leaderboard, _lb.guarded(_lb.cmd_leaderboard), "print the ranked leaderboard"),
     "plot": (_lb.add_plot, _lb.guarded(_lb.cmd_plot), "draw the leaderboard's figures to PNG files"),
-    "sweep": (_lb.add_sweep, _lb.guarded(_lb.cmd_sweep), "train -> evaluate -> submit over competitors x scenarios x seeds"),
-    "benchmark": (_lb.add_benchmark, _lb.guarded(_lb.cmd_benchmark),
-                  "evaluate every registered competitor on the test set, store, print the leaderboard"),
+    "sweep": (
+        _lb.add_sweep,
+        _lb.guarded(_lb.cmd_sweep),
+        "train -> evaluate -> submit over competitors x scenarios x seeds",
+    ),
+    "benchmark": (
+        _lb.add_benchmark,
+        _lb.guarded(_lb.cmd_benchmark),
+        "evaluate every registered competitor on the test set, store, print the leaderboard",
+    ),
 }
 
 
