@@ -127,6 +127,59 @@ class JointEnv(gym.Env):
         self.parallel.close()
 
 
+def discrete_to_hybrid(actions: Any, m: int, times: Sequence[float]) -> tuple[np.ndarray, np.ndarray]:
+    """``DiscreteJointActions``' map for a batch: indices (B,) -> (a_dis (B,) int64, time (B, 1) float32).
+
+    index = len(times) * a_dis + t; every index must be an integer in [0, 2m * len(times)).
+    """
+    n = 2 * m * len(times)
+    arr = np.asarray(actions)
+    if arr.ndim != 1:
+        raise InvalidActionError(f"actions must be a (B,) array of indices, got shape {arr.shape}.")
+    if not np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_:
+        raise InvalidActionError(f"actions (dtype {arr.dtype}) must be integers in [0, {n}).")
+    bad = (arr < 0) | (arr >= n)
+    if bad.any():
+        e = int(np.flatnonzero(bad)[0])
+        raise InvalidActionError(f"action of env {e} ({int(arr[e])}) must be in [0, {n}).")
+    a_dis, t = np.divmod(arr.astype(np.int64), len(times))
+    return a_dis, np.asarray(times, dtype=np.float32)[t][:, None]
+
+
+def discrete_mask(mask: np.ndarray, num_times: int) -> np.ndarray:
+    """The joint mask (..., 2m) repeated over the times: the mask of ``Discrete(2m * num_times)``."""
+    return np.repeat(mask, num_times, axis=-1)
+
+
+def box_ranges(params: Any) -> tuple[tuple[float, float], tuple[float, float]]:
+    """(observation time range, charging time range) of ``BoxJointActions`` for ``params``."""
+    return (params.tau_min, max(params.tau_max_choices)), (0.0, params.max_charge_time)
+
+
+def box_to_hybrid(
+    actions: Any, m: int, obs_range: tuple[float, float], charge_range: tuple[float, float]
+) -> tuple[np.ndarray, np.ndarray]:
+    """``BoxJointActions``' map for a batch: (B, 2) in [-1, 1] -> (a_dis (B,) int64, time (B, 1) float32).
+
+    u[0] (clipped) is evenly discretised into the 2m joint actions; u[1] (clipped) maps affinely
+    onto ``obs_range`` when the chosen action observes (a_dis >= m), ``charge_range`` otherwise.
+    """
+    arr = np.asarray(actions, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InvalidActionError(f"actions must have shape (B, 2), got {arr.shape}.")
+    finite = np.isfinite(arr).all(axis=1)
+    if not finite.all():
+        e = int(np.flatnonzero(~finite)[0])
+        raise InvalidActionError(f"action of env {e} ({arr[e].tolist()}) must be finite.")
+    u = np.clip(arr, -1.0, 1.0)
+    k = 2 * m
+    a_dis = np.minimum(((u[:, 0] + 1.0) / 2.0 * k).astype(np.int64), k - 1)
+    observing = a_dis >= m
+    lo = np.where(observing, obs_range[0], charge_range[0])
+    hi = np.where(observing, obs_range[1], charge_range[1])
+    return a_dis, (lo + (u[:, 1] + 1.0) / 2.0 * (hi - lo)).astype(np.float32)[:, None]
+
+
 class DiscreteJointActions(gym.ActionWrapper):
     """``Discrete(2m * len(times))``: joint discrete action x time from ``times``."""
 
@@ -145,11 +198,11 @@ class DiscreteJointActions(gym.ActionWrapper):
             raise InvalidActionError(f"action ({action!r}) must be an integer in [0, {self.action_space.n}).")
         if not 0 <= int(action) < self.action_space.n:
             raise InvalidActionError(f"action ({action}) must be in [0, {self.action_space.n}).")
-        a_dis, t = divmod(int(action), len(self.times))
-        return a_dis, np.array([self.times[t]], dtype=np.float32)
+        a_dis, t = discrete_to_hybrid(np.array([int(action)]), self.m, self.times)
+        return int(a_dis[0]), t[0]
 
     def action_masks(self) -> np.ndarray:
-        return np.repeat(self.env.unwrapped.action_masks(), len(self.times))
+        return discrete_mask(self.env.unwrapped.action_masks(), len(self.times))
 
 
 class BoxJointActions(gym.ActionWrapper):
@@ -159,9 +212,7 @@ class BoxJointActions(gym.ActionWrapper):
         super().__init__(env)
         base = env.unwrapped
         self.m = base.m
-        params = base.parallel.deployments[0].params
-        self.obs_range = (params.tau_min, max(params.tau_max_choices))
-        self.charge_range = (0.0, params.max_charge_time)
+        self.obs_range, self.charge_range = box_ranges(base.parallel.deployments[0].params)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
@@ -170,11 +221,8 @@ class BoxJointActions(gym.ActionWrapper):
             raise InvalidActionError(f"action ({action!r}) must have shape (2,), got {arr.shape}.")
         if not np.isfinite(arr).all():
             raise InvalidActionError(f"action ({action!r}) must be finite.")
-        u = np.clip(arr, -1.0, 1.0)
-        k = 2 * self.m
-        a_dis = min(int((u[0] + 1.0) / 2.0 * k), k - 1)
-        lo, hi = self.obs_range if a_dis >= self.m else self.charge_range
-        return a_dis, np.array([lo + (u[1] + 1.0) / 2.0 * (hi - lo)], dtype=np.float32)
+        a_dis, t = box_to_hybrid(arr[None], self.m, self.obs_range, self.charge_range)
+        return int(a_dis[0]), t[0]
 
     def action_masks(self) -> np.ndarray:
         return self.env.unwrapped.action_masks()

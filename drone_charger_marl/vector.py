@@ -31,6 +31,7 @@ stream is the single env's while ``step`` stays loop-free.
 
 from __future__ import annotations
 
+import json
 from collections.abc import Sequence
 from typing import Any
 
@@ -107,6 +108,31 @@ class DeploymentSampler:
         out = self.pool[env_ids, self.next[env_ids]]
         self.next[env_ids] += 1
         return out
+
+    def state_dict(self) -> dict[str, Any]:
+        """The draw state (generators, pre-drawn values, positions) as plain values, for checkpoints."""
+        return {
+            "generators": [None if g is None else json.dumps(g.bit_generator.state) for g in self.generators],
+            "pool": self.pool.tolist(),
+            "next": self.next.tolist(),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore ``state_dict()``'s state (same num_envs and block)."""
+        pool = np.asarray(state["pool"], dtype=np.int64)
+        if pool.shape != self.pool.shape or len(state["generators"]) != self.num_envs:
+            raise ConfigError(
+                f"sampler state of shape {pool.shape} does not fit this sampler ({self.pool.shape})."
+            )
+        for i, g in enumerate(state["generators"]):
+            if g is None:
+                self.generators[i] = None
+            else:
+                gen = seeding.np_random(0)[0]
+                gen.bit_generator.state = json.loads(g)
+                self.generators[i] = gen
+        self.pool[:] = pool
+        self.next[:] = np.asarray(state["next"], dtype=np.int64)
 
 
 class BatchedSimulator:
@@ -636,6 +662,11 @@ class JointVectorEnv(VectorEnv):
     def sim(self) -> BatchedSimulator:
         """The batched state (read it; do not write it)."""
         return self._batch.sim
+
+    @property
+    def sampler(self) -> DeploymentSampler:
+        """The per-env deployment draws (``state_dict()`` / ``load_state_dict()`` for checkpoints)."""
+        return self._batch.sampler
 
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None

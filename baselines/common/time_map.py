@@ -37,6 +37,13 @@ class TimeMap:
         lo, hi = self.observe if a_dis >= self.m else self.charge
         return lo + (float(np.clip(u, -1.0, 1.0)) + 1.0) * 0.5 * (hi - lo)
 
+    def to_times(self, a_dis: np.ndarray, u: np.ndarray) -> np.ndarray:
+        """``to_time`` for arrays: (B,) joint actions and (B,) u -> (B,) float64 times."""
+        observing = np.asarray(a_dis) >= self.m
+        lo = np.where(observing, self.observe[0], self.charge[0])
+        hi = np.where(observing, self.observe[1], self.charge[1])
+        return lo + (np.clip(np.asarray(u, dtype=np.float64), -1.0, 1.0) + 1.0) * 0.5 * (hi - lo)
+
     def to_unit(self, a_dis: int, time: float) -> float:
         lo, hi = self.observe if a_dis >= self.m else self.charge
         return float(np.clip(2.0 * (time - lo) / (hi - lo) - 1.0, -1.0, 1.0))

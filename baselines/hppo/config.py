@@ -15,6 +15,7 @@ _POSITIVE_INTS = (
     "eval_every",
     "eval_deployments",
     "checkpoint_every",
+    "num_envs",
 )
 
 
@@ -58,6 +59,13 @@ class HPPOConfig:
     """Checkpoint after the rollout crossing each multiple of this many steps (rollouts end at episode ends)."""
     reward: str = "paper"
     """Training reward of the env (``paper`` | ``sparse``)."""
+    num_envs: int = 1
+    """Environments stepped together while collecting. 1: one ``JointEnv`` (the original path). More:
+    one native ``JointVectorEnv`` of that many envs, the policy sampled for all of them in one batched
+    forward pass; each env contributes whole episodes, and an env whose episode ends once the rollout
+    holds ``n_steps`` stops contributing (its next, unfinished episode is discarded and not counted).
+    Resume is exact on both paths (docs/baselines.md); the two paths give different (equally valid)
+    runs for the same seed."""
 
     def __post_init__(self) -> None:
         for name in _POSITIVE_INTS:

@@ -92,6 +92,28 @@ class HPPOAgent:
         )
 
     @torch.no_grad()
+    def sample_batch(
+        self, obs: np.ndarray, mask: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """``sample`` for a batch (B, obs) / (B, K): arrays (k, u, log pi_d(k), log pi_c(u | k), V(s))."""
+        o = torch.as_tensor(obs, dtype=torch.float32)
+        m = torch.as_tensor(np.asarray(mask, dtype=bool)) if self.cfg.use_masks else None
+        dist_d, dist_c = self.actor.distributions(o, m)
+        k = torch.multinomial(dist_d.probs, 1, generator=self.generator)[:, 0]
+        mean = dist_c.loc.gather(1, k[:, None])[:, 0]
+        std = dist_c.scale.gather(1, k[:, None])[:, 0]
+        u = mean + std * torch.randn(k.shape, generator=self.generator)
+        logits = dist_d.logits
+        logp_d = logits.gather(1, k[:, None])[:, 0] - logits.logsumexp(-1)
+        return (
+            k.numpy(),
+            u.numpy(),
+            logp_d.numpy(),
+            gaussian_log_prob(u, mean, std).numpy(),
+            self.critic(o).numpy(),
+        )
+
+    @torch.no_grad()
     def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, float]:
         """The mode: argmax of the (masked) logits and the mean of that action's parameter."""
         o = torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0)
@@ -102,6 +124,11 @@ class HPPOAgent:
     @torch.no_grad()
     def value(self, obs: np.ndarray) -> float:
         return float(self.critic(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0])
+
+    @torch.no_grad()
+    def value_batch(self, obs: np.ndarray) -> np.ndarray:
+        """V(s) of a (B, obs) batch."""
+        return self.critic(torch.as_tensor(obs, dtype=torch.float32)).numpy()
 
     def update(self, ro: Rollout, rng: np.random.Generator) -> dict[str, float]:
         """``n_epochs`` passes of mini-batch PPO over the rollout; mean losses under ``losses/``."""

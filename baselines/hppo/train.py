@@ -6,6 +6,13 @@ rollout that crosses each ``checkpoint_every``), ``policy.pt`` (the best policy 
 train deployments: what ``train`` returns) and ``final.pt``. Rollouts end at episode ends, so
 a checkpoint needs no mid-episode state and a resumed run repeats the uninterrupted one
 exactly (on CPU).
+
+With ``num_envs > 1`` rollouts come from one ``JointVectorEnv``: every rollout starts by
+resetting all envs, each env contributes whole episodes, and an env whose episode ends after
+the rollout holds ``n_steps`` steps stops contributing (the episode it then starts is stepped
+with the others but discarded, uncounted). A rollout again ends with no episode in progress
+that is kept, and the checkpoint stores every env's deployment-draw state, so resume is exact
+on this path too.
 """
 
 from __future__ import annotations
@@ -15,6 +22,7 @@ import pathlib
 import time
 from typing import Any
 
+import numpy as np
 from tqdm.auto import tqdm
 
 from baselines.common.checkpoint import load_checkpoint, save_checkpoint
@@ -28,6 +36,7 @@ from baselines.hppo.ppo import HPPOAgent, Rollout
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import check_scenario
+from drone_charger_marl.vector import JointVectorEnv
 
 RUN_KIND = "hppo-run"
 POLICY_KIND = "hppo-policy"
@@ -49,11 +58,18 @@ class HPPORun:
         self.scenario, self.cfg, self.seed = check_scenario(scenario), cfg, seed
         self.out_dir = pathlib.Path(out_dir)
         train_deps, self.eval_deps = train_eval_split(self.scenario, cfg.eval_deployments)
-        self.env = JointEnv(deployments=train_deps, reward=cfg.reward)
-        self.times = TimeMap.from_params(self.env.m, train_deps[0].params)
-        self.obs_dim = int(self.env.observation_space.shape[0])
+        self.env: JointEnv | None = None
+        self.venv: JointVectorEnv | None = None
+        if cfg.num_envs == 1:
+            self.env = JointEnv(deployments=train_deps, reward=cfg.reward)
+            self.m, space = self.env.m, self.env.observation_space
+        else:
+            self.venv = JointVectorEnv(num_envs=cfg.num_envs, deployments=train_deps, reward=cfg.reward)
+            self.m, space = self.venv.m, self.venv.single_observation_space
+        self.times = TimeMap.from_params(self.m, train_deps[0].params)
+        self.obs_dim = int(space.shape[0])
         self.gens = make_generators(seed)
-        self.agent = HPPOAgent(self.obs_dim, 2 * self.env.m, cfg, self.gens.torch)
+        self.agent = HPPOAgent(self.obs_dim, 2 * self.m, cfg, self.gens.torch)
         self.counters = {
             "steps": 0,
             "episodes": 0,
@@ -62,7 +78,7 @@ class HPPORun:
             "next_eval": cfg.eval_every,
             "next_checkpoint": cfg.checkpoint_every,
         }
-        self._env_rng: str | None = None
+        self._env_rng: Any = None
         self.logger: RunLogger | None = None
 
     # ----------------------------------------------------------------------- acting
@@ -114,6 +130,70 @@ class HPPORun:
                     return ro
                 obs, info = self.env.reset()
 
+    def _log_episode(self, ep_return: float, ep_len: int, objective: float, success: bool) -> None:
+        self.logger.log(
+            self.counters["steps"],
+            {
+                "charts/episodic_return": ep_return,
+                "charts/episode_length": ep_len,
+                "charts/objective": objective,
+                "charts/success": float(success),
+            },
+        )
+
+    def _collect_vector(self) -> Rollout:
+        """``_collect`` on ``num_envs`` envs at once: whole episodes per env, stored env by env."""
+        c, cfg, venv = self.counters, self.cfg, self.venv
+        b = venv.num_envs
+        obs, info = venv.reset()  # no seed: each env's deployment stream continues
+        mask = info["action_mask"].astype(bool)
+        collecting = np.ones(b, dtype=bool)
+        active = np.ones(b, dtype=bool)  # False on an env's autoreset step (NEXT_STEP)
+        ep_return, ep_len = np.zeros(b), np.zeros(b, dtype=np.int64)
+        kept, steps = 0, []
+        while collecting.any():
+            sample_mask = mask.copy()
+            sample_mask[~mask.any(axis=1)] = True  # rows at an episode's end: their action is ignored
+            k, u, logp_d, logp_c, v = self.agent.sample_batch(obs, sample_mask)
+            next_obs, reward, term, trunc, info = venv.step((k, self.times.to_times(k, u)[:, None]))
+            keep = collecting & active
+            ended = term | trunc
+            bootstrap = np.zeros(b)
+            cut = keep & trunc & ~term
+            if cut.any():
+                bootstrap[cut] = self.agent.value_batch(next_obs[cut])
+            steps.append((obs, mask, k, u, logp_d, logp_c, v, reward, term, ended, bootstrap, keep))
+            n_keep = int(keep.sum())
+            c["steps"] += n_keep
+            kept += n_keep
+            ep_return += np.where(keep, reward, 0.0)
+            ep_len += keep
+            finished = np.flatnonzero(keep & ended)
+            if finished.size:
+                metrics = info["metrics"]
+                for i in finished.tolist():
+                    c["episodes"] += 1
+                    self._log_episode(
+                        float(ep_return[i]), int(ep_len[i]), metrics["objective"][i], metrics["success"][i]
+                    )
+                ep_return[finished], ep_len[finished] = 0.0, 0
+                if kept >= cfg.n_steps or c["steps"] >= cfg.total_steps:
+                    collecting[finished] = False
+            active = ~ended
+            obs, mask = next_obs, info["action_mask"].astype(bool)
+        select = np.stack([s[-1] for s in steps], axis=1)  # (B, T): env-major, each env's whole episodes
+
+        def take(j: int) -> np.ndarray:
+            return np.swapaxes(np.stack([s[j] for s in steps]), 0, 1)[select]
+
+        fields = ("obs", "mask", "k", "u", "logp_d", "logp_c", "value", "reward", "terminal", "episode_end")
+        ro = Rollout()
+        for j, name in enumerate(fields):
+            arr = take(j)
+            setattr(ro, name, list(arr) if arr.ndim > 1 else arr.tolist())
+        ro.bootstrap = take(10).tolist()
+        return ro
+
     # ----------------------------------------------------------------------- run state
     def evaluate(self) -> dict[str, float]:
         c = self.counters
@@ -132,7 +212,7 @@ class HPPORun:
                 "scenario": self.scenario,
                 "config": self.cfg.to_dict(),
                 "obs_dim": self.obs_dim,
-                "m": self.env.m,
+                "m": self.m,
                 "actor": self.agent.actor.state_dict(),
                 "steps": self.counters["steps"],
             },
@@ -149,10 +229,15 @@ class HPPORun:
                 "config": self.cfg.to_dict(),
                 "agent": self.agent.state_dict(),
                 "gens": self.gens.state_dict(),
-                "env_rng": numpy_state(self.env.parallel.np_random),
+                "env_rng": self._env_state(),
                 "counters": dict(self.counters),
             },
         )
+
+    def _env_state(self) -> Any:
+        if self.venv is not None:
+            return self.venv.sampler.state_dict()
+        return numpy_state(self.env.parallel.np_random)
 
     def _resume(self) -> bool:
         path = self.out_dir / "checkpoint.pt"
@@ -161,7 +246,8 @@ class HPPORun:
         saved = load_checkpoint(path, (RUN_KIND,))
         if (
             saved["scenario"] != self.scenario
-            or _sans_length(saved["config"]) != _sans_length(self.cfg.to_dict())
+            or _sans_length(HPPOConfig.from_dict(saved["config"]).to_dict())
+            != _sans_length(self.cfg.to_dict())
             or (saved["seed"] != self.seed)
         ):
             raise CheckpointError(
@@ -185,14 +271,20 @@ class HPPORun:
         c, cfg = self.counters, self.cfg
         self.logger = RunLogger(self.out_dir, resume_step=c["steps"] if resumed else None)
         try:
-            self.env.reset(seed=self.seed)  # seeds the deployment draws; every episode starts with a reset
-            if self._env_rng is not None:
-                set_numpy_state(self.env.parallel.np_random, self._env_rng)
+            # Seeds the deployment draws (vector env i: seed + i); every episode starts with a reset.
+            if self.venv is not None:
+                self.venv.reset(seed=self.seed)
+                if self._env_rng is not None:
+                    self.venv.sampler.load_state_dict(self._env_rng)
+            else:
+                self.env.reset(seed=self.seed)
+                if self._env_rng is not None:
+                    set_numpy_state(self.env.parallel.np_random, self._env_rng)
             bar = tqdm(total=cfg.total_steps, initial=c["steps"], disable=not progress, unit="step")
             t0, s0 = time.perf_counter(), c["steps"]
             while c["steps"] < cfg.total_steps:
                 before = c["steps"]
-                ro = self._collect()
+                ro = self._collect() if self.venv is None else self._collect_vector()
                 losses = self.agent.update(ro, self.gens.numpy)
                 c["updates"] += 1
                 bar.update(c["steps"] - before)
