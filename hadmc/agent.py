@@ -13,7 +13,7 @@ from baselines.common.seeding import Generators
 from baselines.common.td3 import TD3, TD3Hyperparameters
 from baselines.common.time_map import TimeMap
 from hadmc.config import HaDMCConfig
-from hadmc.decoder import ActionDecoder
+from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
 from hadmc.networks import LatentActor
 
 
@@ -61,19 +61,37 @@ class HaDMCAgent:
     def latent(self, obs: np.ndarray) -> np.ndarray:
         return self.td3.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].cpu().numpy()
 
-    def to_env_action(self, latent: np.ndarray, mask: np.ndarray | None) -> tuple[int, np.ndarray]:
+    def to_env_action(
+        self, latent: np.ndarray, mask: np.ndarray | None, obs: np.ndarray | None = None
+    ) -> tuple[int, np.ndarray]:
+        if self.cfg.mask_idle_rendezvous and obs is not None:
+            mask = forbid_idle_rendezvous(obs, mask, self.ranges.m)
         a_dis, u = self.decoder.decode_one(latent, mask, self.cfg.kappa1)
         return a_dis, np.array([self.ranges.to_time(a_dis, u)], dtype=np.float32)
 
     def explore(self, obs: np.ndarray, mask: np.ndarray) -> tuple[tuple[int, np.ndarray], np.ndarray]:
-        """Gaussian noise sigma on every element of z and x, clipped back to [-1, 1]."""
-        latent = self.latent(obs)
+        """Gaussian noise sigma on every element of z and x, clipped back to [-1, 1].
+
+        With ``random_action_prob`` > 0, that often the latent is instead a uniformly drawn allowed
+        joint action's table row z = tanh(q[a]) (plus the same noise) and a uniform x.
+        """
+        eps = self.cfg.random_action_prob
+        if eps > 0.0 and self.gens.numpy.random() < eps:
+            if self.cfg.mask_idle_rendezvous:
+                mask = forbid_idle_rendezvous(obs, mask, self.ranges.m)
+            allowed = np.flatnonzero(mask) if mask.any() else np.arange(len(mask))
+            a = int(self.gens.numpy.choice(allowed))
+            z = self.decoder.codes_np()[a]
+            x = self.gens.numpy.uniform(-1.0, 1.0, size=self.cfg.x_dim)
+            latent = np.concatenate([z, x]).astype(np.float32)
+        else:
+            latent = self.latent(obs)
         noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
         latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
-        return self.to_env_action(latent, mask), latent
+        return self.to_env_action(latent, mask, obs), latent
 
     def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
-        return self.to_env_action(self.latent(obs), mask)
+        return self.to_env_action(self.latent(obs), mask, obs)
 
     def update(self, replay: ReplayBuffer) -> dict[str, float]:
         return self.td3.update(replay.sample(self.cfg.batch_size, self.gens.numpy, self.device))

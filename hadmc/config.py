@@ -75,6 +75,19 @@ class HaDMCConfig:
     """Checkpoint between episodes after every this many steps."""
     reward: str = "paper"
     """Training reward of the env (``paper``: SPEC 5's four cases; ``sparse``)."""
+    truncation_as_failure: bool = False
+    """Learner-side, not the paper's: a time-limit truncation enters the TD3 targets as a failure
+    (the env's own Case C penalty xi3 (n - sum nu) is added to the last stage's reward and that
+    transition does not bootstrap). The env's reward and metrics are unchanged. Off by default (the
+    paper's learner); docs/hadmc.md, "Learner options", has the measurements."""
+    mask_idle_rendezvous: bool = False
+    """Learner-side, not the paper's: at decode time (training and the saved policy) also forbid
+    charging at the charging point where the drone already is, which only repeats the charge just
+    made (``hadmc.decoder.forbid_idle_rendezvous``). Off by default (the env's mask only)."""
+    random_action_prob: float = 0.0
+    """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
+    drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
+    noise, and a uniform x; the stored latent is that one). 0 (the paper's Gaussian noise only)."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -123,6 +136,12 @@ class HaDMCConfig:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:
             raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
+        for name in ("truncation_as_failure", "mask_idle_rendezvous"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
+        p = self.random_action_prob
+        if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
+            raise ConfigError(f"random_action_prob ({self.random_action_prob!r}) must be in [0, 1].")
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

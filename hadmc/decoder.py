@@ -16,6 +16,10 @@ import torch
 from torch import nn
 
 from baselines.common.networks import mlp
+from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE
+
+POSITION_ATOL = 1e-6
+"""Two normalised positions within this distance (per coordinate) are the same point."""
 
 
 class EmbeddingTable(nn.Module):
@@ -40,6 +44,30 @@ def nearest_action(z: np.ndarray, codes: np.ndarray, mask: np.ndarray | None) ->
     if mask is not None and mask.any():
         dist = np.where(mask.astype(bool), dist, np.inf)
     return int(np.argmin(dist))
+
+
+def forbid_idle_rendezvous(obs: np.ndarray, mask: np.ndarray | None, m: int) -> np.ndarray | None:
+    """The joint mask without "charge at the charging point where the drone already is".
+
+    The drone only stands at a charging point after a charge there, and charging there again is the
+    same as having charged longer the first time (the charger is there, so they meet at once, and
+    tau~ has the same cap (e - e_k) / gamma_c): no schedule is lost, while the learner can no longer
+    stall by "charging" in place (0 time, or a full battery) until the episode is truncated. A
+    learner choice (``HaDMCConfig.mask_idle_rendezvous``), read from the observation alone (the
+    drone's x/A, y/A first, the charging points' x/A, y/A last; ``drone_charger_marl.observation``).
+    If it would leave nothing allowed, ``mask`` is returned unchanged.
+    """
+    if mask is None:
+        return mask
+    n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
+    cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
+    cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2]
+    here = np.all(np.abs(cps - obs[:2]) <= POSITION_ATOL, axis=1)
+    if not here.any():
+        return mask
+    refined = np.array(mask, copy=True)
+    refined[:m][here] = 0
+    return refined if refined.any() else mask
 
 
 class AdversarialAutoencoder(nn.Module):
@@ -92,6 +120,13 @@ class ActionDecoder(nn.Module):
         """Cache tanh(q) as numpy for per-step decoding; call after the table changes."""
         self._codes_np = self.table.codes().detach().cpu().numpy().astype(np.float64)
 
+    def codes_np(self) -> np.ndarray:
+        """tanh(q), cached as numpy (float64)."""
+        if self._codes_np is None:
+            self.refresh_cache()
+        assert self._codes_np is not None
+        return self._codes_np
+
     def set_latent_bounds(self, codes: torch.Tensor, percentile: float) -> None:
         """Per-dimension [p, 100 - p] percentiles of the encoder's codes: the region x maps onto."""
         q = torch.tensor(
@@ -117,8 +152,6 @@ class ActionDecoder(nn.Module):
     @torch.no_grad()
     def decode_one(self, latent: np.ndarray, mask: np.ndarray | None, z_dim: int) -> tuple[int, float]:
         """(a_dis, u) for one latent [z, x]; a_dis restricted by the env's joint mask."""
-        if self._codes_np is None:
-            self.refresh_cache()
-        a_dis = nearest_action(latent[:z_dim].astype(np.float64), self._codes_np, mask)
+        a_dis = nearest_action(latent[:z_dim].astype(np.float64), self.codes_np(), mask)
         x = torch.as_tensor(latent[z_dim:], dtype=torch.float32, device=self.latent_low.device).unsqueeze(0)
         return a_dis, float(self.continuous(x)[0])

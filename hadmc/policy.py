@@ -22,6 +22,7 @@ from drone_charger_marl.errors import CheckpointError
 from drone_charger_marl.joint import joint_mask
 from hadmc.agent import build_actor, build_decoder
 from hadmc.config import HaDMCConfig
+from hadmc.decoder import forbid_idle_rendezvous
 
 POLICY_KIND = "hadmc-policy"
 TRAINING_ONLY = ("aae.encoder.", "aae.discriminator.")
@@ -89,6 +90,8 @@ class HaDMCPolicy:
     @torch.no_grad()
     def joint_action(self, obs: np.ndarray, mask: np.ndarray | None) -> tuple[int, float]:
         latent = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0].numpy()
+        if self.cfg.mask_idle_rendezvous:
+            mask = forbid_idle_rendezvous(obs, mask, self.ranges.m)
         a_dis, u = self.decoder.decode_one(latent, mask, self.cfg.kappa1)
         return a_dis, self.ranges.to_time(a_dis, u)
 

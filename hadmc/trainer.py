@@ -88,6 +88,7 @@ def train_hadmc(
         eval_every=cfg.eval_every,
         checkpoint_every=cfg.checkpoint_every,
         log_every=min(1000, cfg.eval_every),
+        truncation_as_failure=cfg.truncation_as_failure,
     )
 
     def save_run(loop_state: dict[str, Any]) -> None:
@@ -177,7 +178,10 @@ def _check_same_run(
             f"checkpoint ({str(path)!r}) is for scenario {saved.get('scenario')!r}, seed {saved.get('seed')!r}; "
             f"this run asks for {scenario!r}, seed {seed}."
         )
-    theirs, ours = saved.get("config", {}), cfg.to_dict()
+    theirs, ours = dict(saved.get("config", {})), cfg.to_dict()
+    for field in dataclasses.fields(HaDMCConfig):  # runs saved before a field existed had its default
+        if field.name not in theirs and field.name in ours:
+            theirs[field.name] = field.default
     ours = {k: list(v) if isinstance(v, tuple) else v for k, v in ours.items()}
     theirs = {k: list(v) if isinstance(v, tuple) else v for k, v in theirs.items()}
     diff = sorted(k for k in set(ours) | set(theirs) if ours.get(k) != theirs.get(k))

@@ -9,6 +9,9 @@ import pytest
 import torch
 
 import drone_charger_marl.cli as cli
+from baselines.common.logger import RunLogger
+from baselines.common.loop import LoopConfig, OffPolicyLoop
+from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
 from drone_charger_marl.episodes import replay_stages, run_episode
@@ -18,7 +21,7 @@ from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, build_decoder
 from hadmc.competitor import make_policy
 from hadmc.config import VARIANT_NAMES, HaDMCConfig, budget_config
-from hadmc.decoder import nearest_action
+from hadmc.decoder import forbid_idle_rendezvous, nearest_action
 from hadmc.latent_study import frequency_variance, latent_study
 from hadmc.losses import discriminator_loss, encoder_adversarial_loss, reconstruction_loss
 from hadmc.policy import HaDMCPolicy
@@ -358,3 +361,108 @@ def test_cli_latent_study_writes_csv_and_heatmaps(tmp_path, capsys) -> None:
         0
     ] == "kappa1,kappa2,table_variance,aae_variance"
     assert "lowest table variance" in capsys.readouterr().out
+
+
+class _Staller:
+    """Flies to c3 once, then "charges" a full battery there at every stage (what HaDMC learned)."""
+
+    def explore(self, obs, mask):
+        return (3, np.array([10.0], dtype=np.float32)), np.zeros(2, dtype=np.float32)
+
+    def greedy(self, obs, mask):
+        return 3, np.array([10.0], dtype=np.float32)
+
+    def update(self, replay):
+        return {}
+
+
+@pytest.mark.parametrize("as_failure", [False, True])
+def test_truncation_as_failure_changes_only_the_stored_target(tmp_path, as_failure: bool) -> None:
+    deps = load_deployments("SA1", "train")[:2]
+    env = JointEnv(deployments=deps)
+    limit = 3 * (env.n + 1)
+    replay = ReplayBuffer(200, 78, 2)
+    cfg = LoopConfig(limit, 10_000, 10_000, 10_000, truncation_as_failure=as_failure)
+    logger = RunLogger(tmp_path)
+    loop = OffPolicyLoop(
+        env, _Staller(), replay, cfg, make_generators(0), logger, deps[:1], lambda s: None, lambda s: None, 0
+    )
+    loop.run(progress=False)
+    logger.close()
+    assert len(replay) == limit and replay.done[: limit - 1].sum() == 0
+    expected = -20.0 * env.n if as_failure else 0.0  # Case C's xi3 (n - sum nu), no PoI observed
+    assert replay.done[limit - 1, 0] == float(as_failure) and replay.reward[limit - 1, 0] == expected
+    returns = [row for row in (tmp_path / "metrics.csv").read_text().splitlines() if "episodic_return" in row]
+    assert [float(r.split(",")[2]) for r in returns] == [0.0]  # what is logged is the env's reward
+    assert HaDMCConfig().truncation_as_failure is False
+    with pytest.raises(ConfigError, match="truncation_as_failure"):
+        HaDMCConfig(truncation_as_failure=1)
+
+
+def test_mask_idle_rendezvous_forbids_charging_where_the_drone_already_is() -> None:
+    env = JointEnv(deployments=load_deployments("SA1", "train")[:1])
+    obs, info = env.reset(seed=0)
+    full = np.ones(8, dtype=np.int8)
+    assert np.array_equal(forbid_idle_rendezvous(obs, full, 4), [0, 1, 1, 1, 1, 1, 1, 1])  # at c0
+    obs, _, _, _, info = env.step((3, np.array([0.0], dtype=np.float32)))  # to c3, charged 0
+    assert env.sim.pos == 3 and env.sim.energy < 60.0
+    assert np.array_equal(forbid_idle_rendezvous(obs, info["action_mask"], 4), [1, 1, 1, 0, 1, 1, 1, 1])
+    obs, _, _, _, info = env.step((3, np.array([10.0], dtype=np.float32)))  # unrefined: charges in place
+    assert env.sim.pos == 3 and env.sim.energy == 60.0
+    assert np.array_equal(forbid_idle_rendezvous(obs, info["action_mask"], 4), [1, 1, 1, 0, 1, 1, 1, 1])
+    only_here = np.zeros(8, dtype=np.int8)
+    only_here[3] = 1
+    assert np.array_equal(forbid_idle_rendezvous(obs, only_here, 4), only_here)  # never empties the mask
+    obs, _, _, _, info = env.step((4 + 1, np.array([8.0], dtype=np.float32)))  # observe p1
+    assert env.sim.pos == 4 and env.sim.energy < 60.0
+    assert np.array_equal(forbid_idle_rendezvous(obs, info["action_mask"], 4), info["action_mask"])
+    # the agent decodes with it only when asked: a latent on row 3 of the table, at c3
+    env.reset(seed=0)
+    obs, info = env.step((3, np.array([10.0], dtype=np.float32)))[::4]
+    ranges = TimeMap.from_params(4, env.parallel.deployments[0].params)
+    for on in (False, True):
+        cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), mask_idle_rendezvous=on)
+        agent = HaDMCAgent(cfg, 78, ranges, make_generators(0), torch.device("cpu"))
+        latent = np.zeros(cfg.kappa1 + cfg.x_dim, dtype=np.float32)
+        latent[: cfg.kappa1] = agent.decoder.table.codes()[3].detach().numpy()
+        a_dis, _ = agent.to_env_action(latent, info["action_mask"], obs)
+        assert (a_dis != 3) if on else (a_dis == 3)
+    with pytest.raises(ConfigError, match="mask_idle_rendezvous"):
+        HaDMCConfig(mask_idle_rendezvous="yes")
+
+
+def test_random_action_prob_explores_every_allowed_action_and_stores_its_latent() -> None:
+    env = JointEnv(deployments=load_deployments("SA1", "train")[:3])
+    ranges = TimeMap.from_params(4, env.parallel.deployments[0].params)
+    cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), random_action_prob=1.0, exploration_noise=0.0)
+    agent = HaDMCAgent(cfg, 78, ranges, make_generators(0), torch.device("cpu"))
+    codes = agent.decoder.codes_np()
+    obs, info = env.reset(seed=0)
+    seen = set()
+    for _ in range(300):
+        (a_dis, t), latent = agent.explore(obs, info["action_mask"])
+        assert info["action_mask"][a_dis] == 1
+        assert nearest_action(latent[:6].astype(np.float64), codes, info["action_mask"]) == a_dis
+        seen.add(a_dis)
+        obs, _, term, trunc, info = env.step((a_dis, t))
+        if term or trunc:
+            obs, info = env.reset()
+    assert seen == set(range(8))
+    default = HaDMCAgent(
+        HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32)),
+        78,
+        ranges,
+        make_generators(0),
+        torch.device("cpu"),
+    )
+    assert default.cfg.random_action_prob == 0.0
+    obs, info = env.reset(seed=0)
+    before = default.gens.numpy.bit_generator.state
+    default.explore(obs, info["action_mask"])
+    fresh = np.random.default_rng()
+    fresh.bit_generator.state = before
+    fresh.normal(0.0, 0.1, size=20)  # the paper's exploration draws exactly its noise and nothing else
+    assert default.gens.numpy.bit_generator.state == fresh.bit_generator.state
+    for bad in (-0.1, 1.5, True, "0.2", float("nan")):
+        with pytest.raises(ConfigError, match="random_action_prob"):
+            HaDMCConfig(random_action_prob=bad)

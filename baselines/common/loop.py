@@ -26,6 +26,15 @@ from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
 
 
+def truncation_penalty(env: JointEnv) -> float:
+    """The env's own Case C penalty xi3 (n - sum nu) for the episode as it stands (SPEC 5).
+
+    Used only by learners that treat a time-limit truncation as a failure in their targets.
+    """
+    sim = env.sim
+    return float(sim.reward_cfg.xi3 * (env.n - sim.sum_nu))
+
+
 class OffPolicyAgent(Protocol):
     """What the loop needs from an algorithm."""
 
@@ -56,10 +65,18 @@ class LoopConfig:
     """Checkpoint at the first episode end after every this many steps (and at the end)."""
     log_every: int = 1000
     """Write loss and speed scalars every this many steps."""
+    truncation_as_failure: bool = False
+    """Learner-side only: store a time-limit truncation in the replay buffer as a failure, i.e. with
+    the env's Case C penalty xi3 (n - sum nu) added to the stage reward and done = 1 (no bootstrap).
+    The env's reward, the logged returns and every metric stay as the env reports them."""
 
     def __post_init__(self) -> None:
+        if not isinstance(self.truncation_as_failure, bool):
+            raise ConfigError(f"truncation_as_failure ({self.truncation_as_failure!r}) must be a bool.")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
+            if field.name == "truncation_as_failure":
+                continue
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{field.name} ({value!r}) must be a positive integer.")
 
@@ -149,7 +166,10 @@ class OffPolicyLoop:
         while st.steps < cfg.total_steps:
             env_action, stored = self.agent.explore(obs, info["action_mask"])
             next_obs, reward, term, trunc, info = self.env.step(env_action)
-            self.replay.add(obs, stored, reward, next_obs, term)
+            if trunc and not term and cfg.truncation_as_failure:
+                self.replay.add(obs, stored, reward + truncation_penalty(self.env), next_obs, True)
+            else:
+                self.replay.add(obs, stored, reward, next_obs, term)
             obs = next_obs
             st.steps += 1
             ep_return += reward

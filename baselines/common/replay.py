@@ -16,7 +16,8 @@ class ReplayBuffer:
     """Transitions ``(s, a, r, s', done)``; the oldest is overwritten once full.
 
     ``done`` is 1 only for a true termination (success or failure), never for a truncation,
-    so that truncated episodes still bootstrap.
+    so that truncated episodes still bootstrap (unless the loop's ``truncation_as_failure``
+    stores a truncation as a failure).
     """
 
     def __init__(self, capacity: int, obs_dim: int, action_dim: int) -> None:
