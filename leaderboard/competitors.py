@@ -48,6 +48,10 @@ BUDGETS: dict[str, Budget] = {
 }
 
 
+REFERENCE_BUDGET = "cpu"
+"""The budget every shipped reference checkpoint of a learned competitor is trained at."""
+
+
 def get_budget(name: str) -> Budget:
     """The named budget; an unknown name lists the known ones."""
     try:

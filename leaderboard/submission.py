@@ -19,7 +19,7 @@ from drone_charger_marl.constants import SPEC_VERSION
 from drone_charger_marl.episodes import run_episode
 from drone_charger_marl.errors import ConfigError, SubmissionError
 from drone_charger_marl.standard_set import check_scenario, check_split, load_deployments
-from leaderboard.competitors import Competitor, get_budget, get_competitor
+from leaderboard.competitors import REFERENCE_BUDGET, Competitor, get_budget, get_competitor
 
 SUBMISSION_FORMAT = "drone-charger-marl/submission"
 
@@ -44,7 +44,9 @@ def evaluate(
         seed: seed of every episode's ``env.reset`` (and recorded as the training seed).
         checkpoint: learned competitors: checkpoint path, ``{scenario}`` is filled in;
             ``None`` uses the reference checkpoint shipped with the competitor.
-        budget: name of the training budget the checkpoint was trained with.
+        budget: name of the training budget the checkpoint was trained with; for a learned
+            competitor run from its shipped reference checkpoints (``checkpoint=None``) it
+            defaults to ``REFERENCE_BUDGET``, the budget those are trained at.
         progress: show a tqdm bar per scenario.
 
     Returns:
@@ -55,6 +57,8 @@ def evaluate(
     check_split(split)
     if isinstance(seed, bool) or not isinstance(seed, int):
         raise ConfigError(f"seed ({seed!r}) must be an integer.")
+    if budget is None and checkpoint is None and competitor.is_learned:
+        budget = REFERENCE_BUDGET
     if budget is not None:
         get_budget(budget)
     scenarios = [check_scenario(s) for s in scenarios]

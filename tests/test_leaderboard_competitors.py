@@ -214,3 +214,19 @@ def test_a_file_that_is_not_a_store_is_a_one_line_error(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "file is not a database" in err and "Traceback" not in err
     assert bad.read_text() == "not a database"
+
+
+def test_reference_checkpoint_submissions_record_the_cpu_budget():
+    from leaderboard.competitors import COMPETITORS, REFERENCE_BUDGET
+    from leaderboard.submission import evaluate
+
+    shipped = [
+        c
+        for c in COMPETITORS.values()
+        if c.is_learned and c.reference_checkpoint and c.reference_checkpoint("SA1")
+    ]
+    if not shipped:
+        pytest.skip("no learned competitor ships a reference checkpoint for SA1")
+    sub = evaluate(shipped[0].name, ["SA1"], progress=False)
+    assert sub["budget"] == REFERENCE_BUDGET == "cpu"
+    assert evaluate("GRD", ["SA1"], progress=False)["budget"] is None
