@@ -110,7 +110,7 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     d = get_deployment(args.deployment)
     env = DroneChargerParallelEnv(deployment=d)
-    rec = run_episode(get_competitor(args.competitor).make_policy(d.scenario, args.checkpoint), d, env=env)
+    rec = run_episode(get_competitor(args.competitor).policy(d.scenario, args.checkpoint), d, env=env)
     save_map_png(env.sim, args.out, title=f"{d.id} - {args.competitor}")
     print(
         f"{args.competitor} on {d.id}: objective {rec.metrics['objective']:.6f}, "
