@@ -203,10 +203,8 @@ class DroneChargerParallelEnv(ParallelEnv):
 
     def _infos(self, result: StageResult | None, disc: tuple[int, int] = (0, 0)) -> dict[str, dict[str, Any]]:
         sim = self.sim
-        cps = sim.reachable_cps()
-        drone_mask = np.array([cps.any(), sim.can_observe()], dtype=np.int8)
-        d_info: dict[str, Any] = {"action_mask": drone_mask}
-        c_info: dict[str, Any] = {"action_mask": cps.astype(np.int8)}
+        d_info: dict[str, Any] = {"action_mask": sim.drone_mask()}
+        c_info: dict[str, Any] = {"action_mask": sim.reachable_cps().astype(np.int8)}
         if result is not None:
             d_info["applied_action"] = (disc[0], result.tau)
             c_info["applied_action"] = (disc[1], result.charge_time)

@@ -93,6 +93,8 @@ class Simulator:
         self.tau_assigned = [0.0] * self.n
         self.cp_charge = [0.0] * self.m
         self.drone_path = [0]
+        self._reach_key: tuple[int, float] | None = None
+        self._reach = np.zeros(self.m, dtype=bool)
         self.charger_path = [0]
 
     @property
@@ -113,8 +115,16 @@ class Simulator:
         return need <= self.energy + C.ENERGY_EPS
 
     def reachable_cps(self) -> np.ndarray:
-        """Boolean mask over charging points the drone can reach with its energy now."""
-        return self.gamma_f * self.t_drone_np[self.pos, : self.m] <= self.energy + C.ENERGY_EPS
+        """Boolean mask over charging points the drone can reach with its energy now.
+
+        Cached on (position, energy): a stage asks for it in the Case C check and again for
+        the infos' masks. Treat the returned array as read-only.
+        """
+        key = (self.pos, self.energy)
+        if key != self._reach_key:
+            self._reach_key = key
+            self._reach = self.gamma_f * self.t_drone_np[self.pos, : self.m] <= self.energy + C.ENERGY_EPS
+        return self._reach
 
     def drone_mask(self) -> np.ndarray:
         """[charge allowed, observe allowed] (int8, as PettingZoo/SB3 masks are)."""
