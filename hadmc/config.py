@@ -189,11 +189,18 @@ BUDGET_LENGTHS: dict[str, dict[str, Any]] = {
         "checkpoint_every": 200,
         "eval_deployments": 3,
     },
+    # cpu: 40k env steps are too few for the paper's lr 4e-5 / actor every 30 critic steps (the actor
+    # gets ~1,300 updates and learns to stall); docs/hadmc.md "The cpu preset" gives the measurements.
     "cpu": {
         "pretrain_buffer_size": 20_000,
         "pretrain_steps": 2_000,
         "eval_every": 5_000,
         "checkpoint_every": 5_000,
+        "lr": 3e-4,
+        "policy_delay": 2,
+        "truncation_as_failure": True,
+        "mask_idle_rendezvous": True,
+        "random_action_prob": 0.2,
     },
     "paper": {},
 }
