@@ -288,6 +288,11 @@ COMMANDS: dict[
         _lb.guarded(_lb.cmd_sweep),
         "train -> evaluate -> submit over competitors x scenarios x seeds",
     ),
+    "reproduce": (
+        _lb.add_reproduce,
+        _lb.guarded(_lb.cmd_reproduce),
+        "the paper's evaluation: sweep, figures, claims table -> report.md",
+    ),
     "benchmark": (
         _lb.add_benchmark,
         _lb.guarded(_lb.cmd_benchmark),

@@ -45,6 +45,20 @@ class LatentStudy:
                 )
         pathlib.Path(path).write_text("\n".join(lines) + "\n")
 
+    @classmethod
+    def from_csv(cls, scenario: str, path: str | pathlib.Path) -> LatentStudy:
+        """The study ``to_csv`` wrote (a report reuses it instead of pre-training the grid again)."""
+        rows = [ln.split(",") for ln in pathlib.Path(path).read_text().splitlines()[1:] if ln.strip()]
+        if not rows or any(len(r) != 4 for r in rows):
+            raise ConfigError(f"latent study file ({str(path)!r}) is not a to_csv() table.")
+        k1 = tuple(sorted({int(r[0]) for r in rows}))
+        k2 = tuple(sorted({int(r[1]) for r in rows}))
+        table, aae = np.full((len(k1), len(k2)), np.nan), np.full((len(k1), len(k2)), np.nan)
+        for r in rows:
+            i, j = k1.index(int(r[0])), k2.index(int(r[1]))
+            table[i, j], aae[i, j] = float(r[2]), float(r[3])
+        return cls(scenario, k1, k2, table, aae)
+
     def plot(self, path: str | pathlib.Path) -> None:
         """The paper's two heatmaps side by side (rows kappa1, columns kappa2)."""
         import matplotlib

@@ -292,3 +292,67 @@ def guarded(run: Command) -> Command:
             raise SubmissionError(f"leaderboard store ({args.db or 'default'}): {e}.") from None
 
     return wrapper
+
+
+# ----------------------------------------------------------------------------------- reproduce
+def add_reproduce(p: argparse.ArgumentParser) -> None:
+    from drone_charger_marl.cli import int_range_list, scenario_list
+    from leaderboard.competitors import BUDGETS
+
+    p.add_argument("--budget", choices=list(BUDGETS), default="cpu")
+    p.add_argument("--seeds", type=seed_list, default=[0, 1, 2], help="comma-separated, e.g. 0,1,2")
+    p.add_argument("--out", default="docs/reproduction", help="folder for report.md and the figures")
+    p.add_argument(
+        "--runs-dir",
+        default="runs/reproduce",
+        help="the sweep's cells and store (a rerun reuses finished cells)",
+    )
+    p.add_argument("--competitors", type=name_list, default=None, help="comma-separated names (default: all)")
+    p.add_argument("--scenarios", type=scenario_list, default=list(C.SCENARIOS), help="names or 'all'")
+    p.add_argument("--workers", type=int, default=2, help="local backend: worker processes")
+    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    p.add_argument("--address", default=None, help="Ray cluster address (ray backend)")
+    p.add_argument(
+        "--latent-scenarios",
+        type=lambda v: [] if v == "none" else scenario_list(v),
+        default=["SA4", "SR4"],
+        help="scenarios of the latent-dimension study, or 'none'",
+    )
+    p.add_argument("--latent-kappa1", type=int_range_list, default=list(range(1, 20)), help="e.g. 1-19")
+    p.add_argument("--latent-kappa2", type=int_range_list, default=list(range(1, 20)), help="e.g. 1-19")
+    p.add_argument(
+        "--latent-pretrain-steps", type=int, default=200, help="decoder steps per latent-study cell"
+    )
+    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap replicates of every CI")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars")
+
+
+def cmd_reproduce(args: argparse.Namespace) -> int:
+    import shlex
+
+    from leaderboard.reproduce import ReproduceConfig, reproduce
+
+    cfg = ReproduceConfig(
+        budget=args.budget,
+        seeds=tuple(args.seeds),
+        out_dir=pathlib.Path(args.out),
+        runs_dir=pathlib.Path(args.runs_dir),
+        competitors=tuple(args.competitors) if args.competitors else None,
+        scenarios=tuple(args.scenarios),
+        workers=args.workers,
+        backend=args.backend,
+        address=args.address,
+        latent_scenarios=tuple(args.latent_scenarios),
+        latent_kappa1=tuple(args.latent_kappa1),
+        latent_kappa2=tuple(args.latent_kappa2),
+        latent_pretrain_steps=args.latent_pretrain_steps,
+        n_boot=args.bootstrap,
+    )
+    command = "dcmarl reproduce " + " ".join(shlex.quote(a) for a in sys.argv[2:])
+    result = reproduce(cfg, command=command, progress=not args.no_progress)
+    failed = [o for o in result.outcomes if o.status == "failed"]
+    for o in failed:
+        print(f"cell {o.cell.label()} failed: {o.detail}", file=sys.stderr)
+    verdicts = ", ".join(f"{c.verdict}: {c.text}" for c in result.claims)
+    print(f"wrote {result.report} and {len(result.figures)} figures; claims: {verdicts}")
+    return EXIT_REFUSED if failed else 0

@@ -1,11 +1,12 @@
 """The leaderboard's figures (matplotlib, no pyplot state): objective per scenario with
-CIs, completion time, time assignment (the paper's figures), performance profiles, and a
-deployment map with a competitor's replayed schedule."""
+CIs, completion time, time assignment, training reward curves (the paper's figures),
+performance profiles, and a deployment map with a competitor's replayed schedule."""
 
 from __future__ import annotations
 
 import io
-from collections.abc import Callable
+import warnings
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import numpy as np
@@ -180,6 +181,53 @@ def map_figure(store: Store, competitor: str, deployment_id: str) -> Figure:
     draw_map(
         fig.add_subplot(), sim, title=f"{deployment_id} - {competitor} {e['version']} (seed {e['seed']})"
     )
+    return fig
+
+
+def binned_curve(
+    runs: Sequence[tuple[np.ndarray, np.ndarray]], total_steps: int, bins: int = 20
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """(bin centres, mean over runs, min, max) of each run's mean value per step bin.
+
+    A run with no point in a bin leaves that bin out of its statistics (NaN if no run has one).
+    """
+    edges = np.linspace(0, total_steps, bins + 1)
+    per_run = np.full((len(runs), bins), np.nan)
+    for i, (steps, values) in enumerate(runs):
+        idx = np.clip(np.searchsorted(edges, steps, side="right") - 1, 0, bins - 1)
+        for b in range(bins):
+            hit = values[idx == b]
+            if hit.size:
+                per_run[i, b] = hit.mean()
+    centres = (edges[:-1] + edges[1:]) / 2
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # a bin no run reached stays NaN
+        return centres, np.nanmean(per_run, 0), np.nanmin(per_run, 0), np.nanmax(per_run, 0)
+
+
+def reward_curve_figure(
+    curves: dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]],
+    scenarios: Sequence[str],
+    total_steps: int,
+    bins: int = 20,
+) -> Figure:
+    """The paper's reward-curve figures: training episode return against env steps, one panel
+    per scenario, one line per competitor (mean over seeds; band: min-max over seeds)."""
+    fig = _new(3.4 * max(len(scenarios), 1), 3.2)
+    for j, s in enumerate(scenarios):
+        ax = fig.add_subplot(1, max(len(scenarios), 1), j + 1)
+        for name in sorted(curves):
+            runs = curves[name].get(s)
+            if not runs:
+                continue
+            x, mean, lo, hi = binned_curve(runs, total_steps, bins)
+            (line,) = ax.plot(x, mean, label=f"{name} ({len(runs)} seed{'s' if len(runs) > 1 else ''})")
+            ax.fill_between(x, lo, hi, color=line.get_color(), alpha=0.2)
+        ax.set_title(s, fontsize=9)
+        ax.set_xlabel("env steps")
+        if j == 0:
+            ax.set_ylabel("episode return")
+            ax.legend(fontsize=6)
     return fig
 
 

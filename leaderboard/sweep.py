@@ -4,7 +4,10 @@ Cells run in workers (a local process pool, or Ray tasks on ``ray.init(address=.
 cluster runs the identical command); the driver alone verifies and writes the store, as
 results arrive. A cell is finished when its submission file exists and is in the store;
 rerunning a sweep skips finished cells (resumable), and a cell whose file exists but did
-not reach the store is only verified and submitted again.
+not reach the store is only verified and submitted again. A cell whose folder holds an
+earlier training attempt (interrupted, or finished without a submission) calls ``train`` with
+``resume=True`` when it takes that argument (every built-in learner does): the run continues
+from its checkpoint, and a finished run returns at once; a ``train`` without it starts over.
 
 Layout of ``out_dir``: ``{competitor}/{budget}/{scenario}/seed{seed}/`` holding what
 ``train`` writes (checkpoints) and ``submission.json``.
@@ -14,6 +17,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
+import inspect
 import multiprocessing
 import pathlib
 import re
@@ -89,7 +93,12 @@ def run_cell(competitor: Competitor, cell: SweepCell, out_dir: str) -> str:
     if competitor.is_learned:
         if competitor.train is None or cell.budget is None:
             raise CheckpointError(f"cell {cell.label()}: learned competitor without train() or budget.")
-        checkpoint = str(competitor.train(cell.scenario, get_budget(cell.budget), cell.seed, cdir))
+        args = (cell.scenario, get_budget(cell.budget), cell.seed, cdir)
+        kwargs: dict[str, Any] = {"progress": False} if _accepts(competitor.train, "progress") else {}
+        # an interrupted or finished earlier attempt is continued, never redone, when train() can resume
+        if _holds_training(cdir) and _accepts(competitor.train, "resume"):
+            kwargs["resume"] = True
+        checkpoint = str(competitor.train(*args, **kwargs))
     sub = evaluate(
         competitor,
         [cell.scenario],
@@ -102,6 +111,20 @@ def run_cell(competitor: Competitor, cell: SweepCell, out_dir: str) -> str:
     path = cdir / SUBMISSION_FILE
     write_submission(sub, path)
     return str(path)
+
+
+def _holds_training(cdir: pathlib.Path) -> bool:
+    """Whether a cell folder holds files of an earlier training attempt (not only our own logs)."""
+    return any(p.name != SUBMISSION_FILE for p in cdir.iterdir())
+
+
+def _accepts(train: Callable[..., Any], name: str) -> bool:
+    """Whether ``train`` takes the keyword ``name`` (built-in learners take resume= and progress=)."""
+    try:
+        params = inspect.signature(train).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.name == name or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
 
 
 def _submit_file(store: Store, cell: SweepCell, path: pathlib.Path) -> CellOutcome:

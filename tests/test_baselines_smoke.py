@@ -7,6 +7,7 @@ Parametrised over the registry's learned entries, so a new learned competitor is
 from __future__ import annotations
 
 import math
+import pathlib
 
 import pytest
 import torch
@@ -33,6 +34,11 @@ def test_train_evaluate_replay(name: str, tmp_path) -> None:
     comp = get_competitor(name)
     checkpoint = comp.train("SA1", SMOKE, 0, tmp_path / "run", device="cpu", resume=False, progress=False)
     assert (tmp_path / "run" / "metrics.csv").is_file()
+    policy_bytes = pathlib.Path(checkpoint).read_bytes()
+    # resuming a finished run (what a rerun sweep does) returns its policy without training more
+    again_path = comp.train("SA1", SMOKE, 0, tmp_path / "run", device="cpu", resume=True, progress=False)
+    assert pathlib.Path(again_path) == pathlib.Path(checkpoint)
+    assert pathlib.Path(checkpoint).read_bytes() == policy_bytes, f"{name} retrained a finished run"
     policy = comp.make_policy("SA1", str(checkpoint))
     for d in load_deployments("SA1", "test")[:2]:
         rec = run_episode(policy, d, seed=0)

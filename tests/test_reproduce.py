@@ -1,0 +1,195 @@
+"""`dcmarl reproduce`: claim verdicts on synthetic results, the figures' helpers, and the pipeline
+(fast: the non-learned competitors on one scenario; slow: every competitor at the smoke budget)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from drone_charger_marl.cli import main
+from drone_charger_marl.constants import SCENARIOS
+from drone_charger_marl.errors import ConfigError, UnknownNameError
+from hadmc.latent_study import LatentStudy
+from leaderboard import claims
+from leaderboard.plots import binned_curve
+from leaderboard.ranking import group_cells
+from leaderboard.reproduce import REPORT, ReproduceConfig, reproduce
+
+OPT = 2.0
+
+
+def _episodes(name: str, objective, seeds=(0,), success=True, waiting=5.0, total=100.0) -> list[dict]:
+    """Synthetic stored episodes: 20 deployments per scenario; ``objective(scenario, k)``."""
+    out = []
+    for seed in seeds:
+        for s in SCENARIOS:
+            for k in range(20):
+                out.append(
+                    {
+                        "submission_id": 0,
+                        "competitor": name,
+                        "version": "1",
+                        "kind": "learned",
+                        "budget": "cpu",
+                        "seed": seed,
+                        "scenario": s,
+                        "deployment_id": f"{s}/test/{k:03d}",
+                        "objective": objective(s, k) + 1e-4 * seed,
+                        "success": success,
+                        "total_time": total,
+                        "flight_time": 50.0,
+                        "observing_time": 30.0,
+                        "charging_time": 15.0,
+                        "waiting_time": waiting,
+                    }
+                )
+    return out
+
+
+def _verdicts(*groups: list[dict]) -> dict[str, claims.Claim]:
+    cells = group_cells([e for g in groups for e in g])
+    return {c.text: c for c in claims.evaluate_claims(cells, lambda _: OPT, n_boot=300)}
+
+
+def test_claims_follow_their_definitions() -> None:
+    rng = np.random.default_rng(0)
+    noise = rng.uniform(-0.01, 0.01, size=(len(SCENARIOS), 20))
+    grd = _episodes("GRD", lambda s, k: 1.0 + noise[SCENARIOS.index(s), k], waiting=50.0, total=200.0)
+    hadmc = _episodes("HaDMC", lambda s, k: 1.3 + noise[SCENARIOS.index(s), k], seeds=(0, 1, 2), waiting=1.0)
+    ml = _episodes(
+        "HaDMC-ML",
+        lambda s, k: (1.5 if s in ("SA1", "SA3") else 1.1) + noise[SCENARIOS.index(s), k],
+        seeds=(0, 1, 2),
+    )
+    dqn = _episodes("DQN", lambda s, k: 0.0, success=False)
+    hyar = _episodes("HyAR", lambda s, k: 1.0 if s in ("SA4", "SR4") else 0.0)
+    v = _verdicts(grd, hadmc, ml, dqn, hyar)
+    assert v["DQN almost fails in all scenarios"].verdict == claims.HOLDS
+    assert v["HPPO does not converge in most scenarios"].verdict == claims.UNSURE  # not run
+    assert "not run: HPPO" in v["HPPO does not converge in most scenarios"].measured
+    assert (
+        v["HyAR converges poorly in almost all scenarios and learns only with 40 PoIs (SA4, SR4)"].verdict
+        == claims.HOLDS
+    )
+    assert v["HaDMC beats GRD on objective in most scenarios"].verdict == claims.HOLDS
+    assert v["HaDMC-ML performs better than HaDMC only on SA1 and SA3"].verdict == claims.HOLDS
+    assert v["GRD almost always takes the longest time"].verdict == claims.HOLDS
+    assert v["GRD waits the most (drone and charger)"].verdict == claims.HOLDS
+    assert v["HaDMC waits less than the other three in most scenarios"].verdict == claims.HOLDS
+
+    # the opposite results flip the verdicts
+    ml_everywhere = _episodes("HaDMC-ML", lambda s, k: 1.5 + noise[SCENARIOS.index(s), k], seeds=(0, 1, 2))
+    hadmc_low = _episodes("HaDMC", lambda s, k: 0.9 + noise[SCENARIOS.index(s), k], seeds=(0, 1, 2))
+    dqn_good = _episodes("DQN", lambda s, k: 1.0)
+    v = _verdicts(grd, hadmc_low, ml_everywhere, dqn_good)
+    assert v["DQN almost fails in all scenarios"].verdict == claims.FAILS
+    assert v["HaDMC beats GRD on objective in most scenarios"].verdict == claims.FAILS
+    assert v["HaDMC-ML performs better than HaDMC only on SA1 and SA3"].verdict == claims.FAILS
+
+
+def test_claims_with_equal_results_are_ties_not_wins() -> None:
+    same = lambda s, k: 1.0 + 0.01 * (k % 3)  # noqa: E731
+    v = _verdicts(_episodes("GRD", same), _episodes("HaDMC", same, seeds=(0, 1)))
+    claim = v["HaDMC beats GRD on objective in most scenarios"]
+    assert claim.verdict == claims.UNSURE and "beats GRD on 0/8, loses on 0" in claim.measured
+
+
+def test_binned_curve_means_per_bin_and_band_over_runs() -> None:
+    a = (np.array([0, 10, 60, 90]), np.array([1.0, 3.0, 5.0, 7.0]))
+    b = (np.array([20, 70]), np.array([4.0, 9.0]))
+    x, mean, lo, hi = binned_curve([a, b], total_steps=100, bins=2)
+    assert x.tolist() == [25.0, 75.0]
+    assert mean.tolist() == [3.0, 7.5] and lo.tolist() == [2.0, 6.0] and hi.tolist() == [4.0, 9.0]
+    _, mean, _, _ = binned_curve([a], total_steps=100, bins=4)
+    assert np.isnan(mean[1]) and mean[0] == 2.0
+
+
+def test_latent_study_csv_round_trip(tmp_path) -> None:
+    study = LatentStudy("SA4", (1, 6), (2, 14, 19), np.arange(6.0).reshape(2, 3) / 7, np.ones((2, 3)) / 3)
+    study.to_csv(tmp_path / "s.csv")
+    back = LatentStudy.from_csv("SA4", tmp_path / "s.csv")
+    assert (back.kappa1, back.kappa2) == (study.kappa1, study.kappa2)
+    assert np.array_equal(back.table_variance, study.table_variance)
+    (tmp_path / "bad.csv").write_text("kappa1,kappa2\n1\n")
+    with pytest.raises(ConfigError, match="bad.csv"):
+        LatentStudy.from_csv("SA4", tmp_path / "bad.csv")
+
+
+def test_reproduce_rejects_bad_arguments(tmp_path) -> None:
+    with pytest.raises(ConfigError, match="seeds"):
+        ReproduceConfig(seeds=())
+    with pytest.raises(ConfigError, match="SA9"):
+        ReproduceConfig(scenarios=("SA9",))
+    with pytest.raises(UnknownNameError, match="huge"):
+        ReproduceConfig(budget="huge")
+    with pytest.raises(UnknownNameError, match="NoSuchAlgo"):
+        ReproduceConfig(competitors=("NoSuchAlgo",)).names()
+
+
+def test_reproduce_non_learned_competitors_and_rerun_reuses_cells(tmp_path, capsys) -> None:
+    args = [
+        "reproduce",
+        "--budget",
+        "smoke",
+        "--seeds",
+        "0",
+        "--scenarios",
+        "SA1",
+        "--competitors",
+        "GRD,GRD-ED,OPT",
+        "--out",
+        str(tmp_path / "report"),
+        "--runs-dir",
+        str(tmp_path / "runs"),
+        "--latent-scenarios",
+        "none",
+        "--workers",
+        "1",
+        "--no-progress",
+        "--bootstrap",
+        "200",
+    ]
+    assert main(args) == 0
+    report = (tmp_path / "report" / REPORT).read_text()
+    assert "| GRD | 0.712 [" in report  # GRD's fraction of the optimum on SA1 (docs/optimal.md)
+    assert "| OPT | 1.000 [1.000, 1.000] |" in report
+    assert "GRD always spends the longest time observing" in report
+    for fig in (
+        "objective.png",
+        "time_assignment.png",
+        "map_SA1_test_000_GRD.png",
+        "map_SA1_test_000_OPT.png",
+    ):
+        assert f"]({fig})" in report and (tmp_path / "report" / fig).stat().st_size > 1000
+    assert "reward_curves" not in report  # no learned competitor, no curves
+    assert "3 newly stored" in report
+    assert main(args) == 0  # everything is reused
+    assert "0 newly stored, 3 reused" in (tmp_path / "report" / REPORT).read_text()
+    assert main([*args[:-2], "--bootstrap", "0"]) == 2
+    assert "n_boot" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+def test_reproduce_smoke_budget_end_to_end(tmp_path) -> None:
+    """The whole pipeline at the smoke budget: every competitor, scenario, figure and claim."""
+    cfg = ReproduceConfig(
+        budget="smoke",
+        seeds=(0,),
+        out_dir=tmp_path / "report",
+        runs_dir=tmp_path / "runs",
+        latent_scenarios=("SA4",),
+        latent_kappa1=(1, 10),
+        latent_kappa2=(1, 6),
+        latent_pretrain_steps=20,
+        n_boot=200,
+    )
+    result = reproduce(cfg, command="dcmarl reproduce --budget smoke (test)", progress=False)
+    assert [o for o in result.outcomes if o.status == "failed"] == []
+    assert len(result.outcomes) == len(cfg.names()) * len(SCENARIOS)
+    assert len(result.claims) == 16 and all(
+        c.verdict in (claims.HOLDS, claims.FAILS, claims.UNSURE) for c in result.claims
+    )
+    names = {p.name for p in result.figures}
+    assert {"reward_curves_SA.png", "reward_curves_SR.png", "objective.png", "latent_SA4.png"} <= names
+    assert all(p.is_file() for p in result.figures)
+    assert "not run" not in result.report.read_text()
