@@ -12,6 +12,7 @@ from test_leaderboard_sweep import TOY, toy_policy, toy_train
 
 from drone_charger_marl.cli import main
 from drone_charger_marl.episodes import replay_stages, run_episode
+from drone_charger_marl import constants as C
 from drone_charger_marl.errors import CheckpointError, CompetitorPluginError, ConfigError, UnknownNameError
 from drone_charger_marl.standard_set import get_deployment
 from leaderboard import competitors as reg
@@ -33,6 +34,24 @@ def test_every_registered_competitor_plays_a_verifiable_episode(name):
     assert replay_stages(d, rec.stages) == rec.metrics
     if comp.is_learned:
         assert comp.train is not None
+
+
+SHIPPED = [
+    (name, s)
+    for name in COMPETITORS
+    if get_competitor(name).reference_checkpoint is not None
+    for s in C.SCENARIOS
+    if get_competitor(name).reference_checkpoint(s) is not None
+]
+
+
+@pytest.mark.parametrize(("name", "scenario"), SHIPPED)
+def test_every_shipped_reference_checkpoint_plays_verifiable_episodes(name, scenario):
+    """Each shipped checkpoint loads for its scenario and its episodes replay to the same metrics."""
+    policy = get_competitor(name).policy(scenario)
+    d = get_deployment(f"{scenario}/test/000")
+    rec = run_episode(policy, d, seed=0)
+    assert replay_stages(d, rec.stages) == rec.metrics
 
 
 def test_unknown_name_lists_the_known_ones():

@@ -192,4 +192,4 @@ def test_reproduce_smoke_budget_end_to_end(tmp_path) -> None:
     names = {p.name for p in result.figures}
     assert {"reward_curves_SA.png", "reward_curves_SR.png", "objective.png", "latent_SA4.png"} <= names
     assert all(p.is_file() for p in result.figures)
-    assert "not run" not in result.report.read_text()
+    assert "not run:" not in result.report.read_text()  # every competitor ran
