@@ -43,7 +43,11 @@ class Budget:
 
 BUDGETS: dict[str, Budget] = {
     "smoke": Budget("smoke", 2_000, "seconds on a laptop; checks that training runs end to end"),
-    "cpu": Budget("cpu", 40_000, "one scenario in <= 10 min on a 2-core CPU (HaDMC SA4: 8.0 min measured)"),
+    "cpu": Budget(
+        "cpu",
+        40_000,
+        "one scenario in <= 10 min on a 2-core CPU (HaDMC with its cpu preset, SR4: 9.7 min measured)",
+    ),
     "paper": Budget("paper", 8_000_000, "the paper's training length (8e6 env steps)"),
 }
 
