@@ -26,8 +26,10 @@ DEFINITIONS = """\
 - "most" scenarios is at least 5 of the 8, "almost all" at least 7; a count claim holds once
   enough scenarios say so, and does not hold when even the undecided and unmeasured ones
   could not make up the count;
-- time claims (completion, observing, waiting, flight) compare the means over successful
-  episodes, point estimates without CIs, among the paper's four (HaDMC, its ablations, GRD).
+- time claims (completion, observing, waiting, flight) compare means, point estimates without
+  CIs, among the paper's four (HaDMC, its ablations, GRD) that completed at least 10 test
+  deployments of a scenario, on the deployments all of those completed; a scenario without two
+  such competitors (one of them the claim's) is not compared, and counts as unmeasured.
 
 A claim about a competitor that was not run is ``inconclusive``.
 """
@@ -35,6 +37,8 @@ A claim about a competitor that was not run is ``inconclusive``.
 LEARNS_AT = 0.1
 """The fraction of the optimum a policy must reach to count as having learned something."""
 MOST, ALMOST_ALL = 5, 7
+MIN_COMPLETED = 10
+"""Time claims compare competitors on at least this many deployments that all of them completed."""
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
 PAPER_FOUR = ("HaDMC", "HaDMC-AAE", "HaDMC-ML", "GRD")
 """The competitors the paper compares on objective, completion time and time assignment."""
@@ -133,10 +137,19 @@ class Evidence:
             out[s] = ("beats" if ci[1] > 0 else "loses" if ci[2] < 0 else "tie", ci)
         return out
 
-    def mean_of(self, name: str, scenario: str, field: str) -> float | None:
-        """Mean ``field`` over the successful episodes of ``name`` on ``scenario`` (None if none)."""
-        v = [e[field] for e in self.by_name[name].values() if e["scenario"] == scenario and e["success"]]
-        return float(np.mean(v)) if v else None
+    def solved(self, name: str, scenario: str) -> set[str]:
+        """Deployments of ``scenario`` that ``name`` completed in every seed it was run with."""
+        by_dep: dict[str, list[bool]] = {}
+        for e in self.by_name[name].values():
+            if e["scenario"] == scenario:
+                by_dep.setdefault(e["deployment_id"], []).append(bool(e["success"]))
+        return {d for d, ok in by_dep.items() if all(ok)}
+
+    def mean_on(self, name: str, deployments: set[str], field: str) -> float:
+        """Mean ``field`` of ``name``'s episodes on ``deployments`` (over seeds and deployments)."""
+        return float(
+            np.mean([e[field] for e in self.by_name[name].values() if e["deployment_id"] in deployments])
+        )
 
 
 def _ci(ci: tuple[float, float, float], digits: int = 3) -> str:
@@ -227,24 +240,33 @@ def _ml_claim(ev: Evidence) -> Claim:
 
 
 def _extreme_claim(ev: Evidence, name: str, field: str, largest: bool, text: str, need: int) -> Claim:
-    """``name`` has the largest (or smallest) mean ``field`` of the paper's four on >= need scenarios."""
+    """``name`` has the largest (or smallest) mean ``field`` of the paper's four on >= need scenarios.
+
+    Times exist only for completed episodes, so a scenario compares the competitors that completed
+    at least ``MIN_COMPLETED`` of its deployments, on the deployments all of them completed (same
+    deployments, no selection bias); with fewer than ``MIN_COMPLETED`` such, or without ``name``
+    among them, the scenario is not compared.
+    """
     present = [n for n in PAPER_FOUR if ev.has(n)]
     if name not in present or len(present) < 2:
         return _missing(text, [n for n in PAPER_FOUR if not ev.has(n)])
     hits, parts, compared = 0, [], 0
     for s in ev.scenarios(*present):
-        vals = {n: ev.mean_of(n, s, field) for n in present}
-        vals = {n: v for n, v in vals.items() if v is not None}
-        if name not in vals or len(vals) < 2:
+        solved = {n: ev.solved(n, s) for n in present}
+        able = [n for n in present if len(solved[n]) >= MIN_COMPLETED]
+        common = set.intersection(*(solved[n] for n in able)) if able else set()
+        if name not in able or len(able) < 2 or len(common) < MIN_COMPLETED:
             continue
+        vals = {n: ev.mean_on(n, common, field) for n in able}
         compared += 1
         pick = (max if largest else min)(vals, key=lambda n: vals[n])
         hits += pick == name
-        parts.append(f"{s} {pick}")
+        parts.append(f"{s} {pick} ({len(common)} deployments, {', '.join(able)})")
+    word = "largest" if largest else "smallest"
     measured = (
-        f"{name} is {'largest' if largest else 'smallest'} on {hits}/{compared} "
-        f"(per scenario, the {'largest' if largest else 'smallest'}: {', '.join(parts) or 'none'}; "
-        f"successful episodes only; compared: {', '.join(present)})"
+        f"{name} is {word} on {hits}/{compared} compared scenarios (the {word} per scenario: "
+        f"{'; '.join(parts) or 'none'}; a scenario is compared when {name} and another of "
+        f"{', '.join(present)} completed >= {MIN_COMPLETED} of the same deployments)"
     )
     return Claim(text, measured, _count_verdict(hits, 0, compared, need))
 

@@ -18,7 +18,9 @@ from leaderboard.reproduce import REPORT, ReproduceConfig, reproduce
 OPT = 2.0
 
 
-def _episodes(name: str, objective, seeds=(0,), success=True, waiting=5.0, total=100.0) -> list[dict]:
+def _episodes(
+    name: str, objective, seeds=(0,), success=lambda s, k: True, waiting=5.0, total=100.0
+) -> list[dict]:
     """Synthetic stored episodes: 20 deployments per scenario; ``objective(scenario, k)``."""
     out = []
     for seed in seeds:
@@ -35,7 +37,7 @@ def _episodes(name: str, objective, seeds=(0,), success=True, waiting=5.0, total
                         "scenario": s,
                         "deployment_id": f"{s}/test/{k:03d}",
                         "objective": objective(s, k) + 1e-4 * seed,
-                        "success": success,
+                        "success": success(s, k),
                         "total_time": total,
                         "flight_time": 50.0,
                         "observing_time": 30.0,
@@ -61,7 +63,7 @@ def test_claims_follow_their_definitions() -> None:
         lambda s, k: (1.5 if s in ("SA1", "SA3") else 1.1) + noise[SCENARIOS.index(s), k],
         seeds=(0, 1, 2),
     )
-    dqn = _episodes("DQN", lambda s, k: 0.0, success=False)
+    dqn = _episodes("DQN", lambda s, k: 0.0, success=lambda s, k: False)
     hyar = _episodes("HyAR", lambda s, k: 1.0 if s in ("SA4", "SR4") else 0.0)
     v = _verdicts(grd, hadmc, ml, dqn, hyar)
     assert v["DQN almost fails in all scenarios"].verdict == claims.HOLDS
@@ -92,6 +94,16 @@ def test_claims_with_equal_results_are_ties_not_wins() -> None:
     v = _verdicts(_episodes("GRD", same), _episodes("HaDMC", same, seeds=(0, 1)))
     claim = v["HaDMC beats GRD on objective in most scenarios"]
     assert claim.verdict == claims.UNSURE and "beats GRD on 0/8, loses on 0" in claim.measured
+
+
+def test_time_claims_need_enough_common_completed_deployments() -> None:
+    grd = _episodes("GRD", lambda s, k: 1.0, waiting=50.0, total=200.0)
+    rare = _episodes("HaDMC", lambda s, k: 0.1, success=lambda s, k: k < 5, total=300.0)  # 5 of 20 done
+    claim = _verdicts(grd, rare)["GRD almost always takes the longest time"]
+    assert claim.verdict == claims.UNSURE and "largest on 0/0" in claim.measured
+    often = _episodes("HaDMC", lambda s, k: 0.1, success=lambda s, k: k < 15, total=300.0)
+    claim = _verdicts(grd, often)["GRD almost always takes the longest time"]
+    assert claim.verdict == claims.FAILS and "SA1 HaDMC (15 deployments" in claim.measured
 
 
 def test_binned_curve_means_per_bin_and_band_over_runs() -> None:
