@@ -289,10 +289,13 @@ def test_aae_ablation_trains_without_pretraining(tmp_path) -> None:
     assert policy.decoder.aae is None and policy.actor.x_dim == 1
 
 
-def test_competitors_are_registered_as_learned() -> None:
+def test_competitors_are_registered_as_learned(tmp_path, monkeypatch) -> None:
+    import hadmc.competitor
+
     for name in VARIANT_NAMES.values():
         comp = COMPETITORS[name]
         assert comp.kind == "learned" and comp.train is not None and comp.reference_checkpoint is not None
+    monkeypatch.setattr(hadmc.competitor, "CHECKPOINT_DIR", tmp_path)  # as if none were shipped
     with pytest.raises(CheckpointError, match="no reference checkpoint"):
         make_policy("full", "SA2", None)
 
