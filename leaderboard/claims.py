@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from drone_charger_marl.constants import SCENARIOS
+from leaderboard import scores
 from leaderboard.ranking import RowKey, strata_of
 
 DEFINITIONS = """\
@@ -87,14 +88,9 @@ class Evidence:
         return self.matrix(name, ratio)
 
     def mean_ci(self, m: np.ndarray) -> tuple[float, float, float]:
-        """Mean of a (seeds x deployments) matrix with a hierarchical bootstrap CI."""
-        rng = np.random.default_rng(self.seed)
-        s, d = m.shape
-        rows = rng.integers(0, s, size=(self.n_boot, s))
-        cols = rng.integers(0, d, size=(self.n_boot, d))
-        boot = m[rows[:, :, None], cols[:, None, :]].mean(axis=(1, 2))
-        lo, hi = np.percentile(boot, [2.5, 97.5])
-        return float(m.mean()), float(lo), float(hi)
+        """Mean of a (seeds x deployments) matrix with its 95% stratified bootstrap CI."""
+        iv, _ = scores.stratified_bootstrap({"": m}, n_boot=self.n_boot, seed=self.seed)
+        return iv.point, iv.low, iv.high
 
     def difference_ci(
         self, a: str, b: str, scenario: str, value: str = "objective"
