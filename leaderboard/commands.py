@@ -324,6 +324,12 @@ def add_reproduce(p: argparse.ArgumentParser) -> None:
         "--latent-pretrain-steps", type=int, default=200, help="decoder steps per latent-study cell"
     )
     p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap replicates of every CI")
+    p.add_argument(
+        "--no-train",
+        action="store_true",
+        help="train nothing: report from the cells finished so far; learned cells without a "
+        "submission file are listed as missing",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bars")
 
 
@@ -347,6 +353,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         latent_kappa2=tuple(args.latent_kappa2),
         latent_pretrain_steps=args.latent_pretrain_steps,
         n_boot=args.bootstrap,
+        train=not args.no_train,
     )
     command = "dcmarl reproduce " + " ".join(shlex.quote(a) for a in sys.argv[2:])
     result = reproduce(cfg, command=command, progress=not args.no_progress)

@@ -79,6 +79,8 @@ class ReproduceConfig:
     map_deployments: tuple[str, ...] = ("SA1/test/000", "SR4/test/000")
     map_competitors: tuple[str, ...] = ("OPT", "GRD", "HaDMC")
     n_boot: int = 2000
+    train: bool = True
+    """False: train nothing; report from the cells finished so far (the others are "missing")."""
 
     def __post_init__(self) -> None:
         get_budget(self.budget)
@@ -130,6 +132,7 @@ def reproduce(cfg: ReproduceConfig, *, command: str, progress: bool = True) -> R
         address=cfg.address,
         workers=cfg.workers,
         progress=progress,
+        train=cfg.train,
     )
     episodes = _this_run(store.episodes("test"), cfg, names)
     optimum = optimum_lookup()
@@ -283,6 +286,23 @@ def _latent_claim(study: Any) -> claims_mod.Claim:
     return claims_mod.Claim(text, measured, claims_mod.HOLDS if ratio < 0.1 else claims_mod.FAILS)
 
 
+def _seed_coverage(cells: Any, names: Sequence[str]) -> list[tuple[str, str]]:
+    """(competitor, "SA1: 0, SA2: 0, 1") for every learned competitor with < 3 seeds somewhere."""
+    seeds: dict[str, dict[str, set[int]]] = {}
+    for (comp, _version, _budget), by_cell in cells.items():
+        for (seed, _did), e in by_cell.items():
+            seeds.setdefault(comp, {}).setdefault(e["scenario"], set()).add(seed)
+    out = []
+    for n in names:
+        if n in seeds and get_competitor(n).is_learned and min(map(len, seeds[n].values())) < 3:
+            by_scen = seeds[n]
+            text = ", ".join(
+                f"{s}: {','.join(map(str, sorted(by_scen[s])))}" for s in C.SCENARIOS if s in by_scen
+            )
+            out.append((n, text))
+    return out
+
+
 def _versions() -> list[tuple[str, str]]:
     out = [("python", platform.python_version()), ("platform", platform.platform())]
     for p in PACKAGES:
@@ -348,13 +368,26 @@ def _report(
         f"Seeds: {', '.join(map(str, cfg.seeds))}. Scenarios: {', '.join(cfg.scenarios)}. "
         f"Every number below is over the 50 test deployments of each scenario. Cells (competitor x "
         f"scenario x seed): {len(outcomes)}, of which {counts['stored']} newly stored, {counts['skipped']} "
-        f"reused from an earlier run, {counts['duplicate']} duplicates, {len(failed)} failed.",
+        f"reused from an earlier run, {counts['duplicate']} duplicates, {len(failed)} failed"
+        + (f", {counts['missing']} missing (not trained)." if counts["missing"] else "."),
         "",
     ]
-    if len(cfg.seeds) < 3:
+    if counts["missing"]:
         lines += [
-            f"**Only {len(cfg.seeds)} training seed(s)**: the CIs cover the variation over test deployments, "
-            "not over training seeds; the leaderboard protocol asks for 3.",
+            f"**Missing cells: {counts['missing']}** (built with `--no-train`: their trainings had not "
+            "finished); the seed table below says which seeds each number stands on.",
+            "",
+        ]
+    few = _seed_coverage(cells, names)
+    if few:
+        lines += [
+            "**Fewer than 3 training seeds** for the cells below: their CIs cover the variation over "
+            "test deployments and the seeds there are, not over 3 training seeds as the leaderboard "
+            "protocol asks.",
+            "",
+            "| competitor | scenario: seeds |",
+            "|---|---|",
+            *[f"| {n} | {text} |" for n, text in few],
             "",
         ]
     for o in failed:

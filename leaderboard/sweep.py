@@ -8,6 +8,8 @@ not reach the store is only verified and submitted again. A cell whose folder ho
 earlier training attempt (interrupted, or finished without a submission) calls ``train`` with
 ``resume=True`` when it takes that argument (every built-in learner does): the run continues
 from its checkpoint, and a finished run returns at once; a ``train`` without it starts over.
+With ``train=False`` no learned cell runs: those without a submission file are reported as
+"missing" (a report from what has finished so far, while trainings run elsewhere).
 
 Layout of ``out_dir``: ``{competitor}/{budget}/{scenario}/seed{seed}/`` holding what
 ``train`` writes (checkpoints) and ``submission.json``.
@@ -58,7 +60,7 @@ class SweepCell:
 class CellOutcome:
     cell: SweepCell
     status: str
-    """"stored", "skipped" (finished before), "duplicate" or "failed"."""
+    """"stored", "skipped" (finished before), "duplicate", "failed" or "missing" (``train=False``)."""
     detail: str = ""
 
 
@@ -204,6 +206,7 @@ def run_sweep(
     workers: int = 2,
     runtime_env: dict[str, Any] | None = None,
     progress: bool = True,
+    train: bool = True,
 ) -> list[CellOutcome]:
     """Run every unfinished cell and submit its result; one outcome per cell.
 
@@ -220,6 +223,8 @@ def run_sweep(
         runtime_env: Ray runtime environment, when this call starts Ray (competitors must be
             importable on the workers: install their package there, or set e.g. PYTHONPATH).
         progress: show a tqdm bar over cells.
+        train: False runs no learned cell: one without a submission file is "missing"
+            (cells of non-learned competitors still run; they train nothing).
     """
     if backend not in BACKENDS:
         raise ConfigError(f"backend ({backend!r}) must be one of {list(BACKENDS)}.")
@@ -239,6 +244,9 @@ def run_sweep(
             bar.update()
         elif path.exists():
             outcomes.append(_submit_file(store, cell, path))
+            bar.update()
+        elif not train and cell.budget is not None:
+            outcomes.append(CellOutcome(cell, "missing", "no submission file, and train=False"))
             bar.update()
         else:
             jobs.append((by_name[cell.competitor], cell, str(out)))

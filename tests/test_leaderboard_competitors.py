@@ -10,9 +10,9 @@ import textwrap
 import pytest
 from test_leaderboard_sweep import TOY, toy_policy, toy_train
 
+from drone_charger_marl import constants as C
 from drone_charger_marl.cli import main
 from drone_charger_marl.episodes import replay_stages, run_episode
-from drone_charger_marl import constants as C
 from drone_charger_marl.errors import CheckpointError, CompetitorPluginError, ConfigError, UnknownNameError
 from drone_charger_marl.standard_set import get_deployment
 from leaderboard import competitors as reg

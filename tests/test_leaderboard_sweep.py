@@ -98,6 +98,21 @@ def test_local_sweep_trains_evaluates_submits_and_resumes(tmp_path):
     assert len(fresh.episodes()) == 100
 
 
+def test_sweep_without_training_reports_unfinished_learned_cells_as_missing(tmp_path):
+    store = Store(tmp_path / "lb.sqlite")
+    kw = dict(out_dir=tmp_path / "runs", store=store, workers=1, progress=False)
+    assert [o.status for o in run_sweep([TOY], ["SA1"], [0], "smoke", **kw)] == ["stored"]
+    out = run_sweep([TOY, "GRD"], ["SA1"], [0, 1], "smoke", train=False, **kw)
+    status = {o.cell.label(): o.status for o in out}
+    assert status == {
+        "Toy/smoke/SA1/seed0": "skipped",
+        "Toy/smoke/SA1/seed1": "missing",
+        "GRD/-/SA1/seed0": "stored",  # non-learned cells still run: they train nothing
+        "GRD/-/SA1/seed1": "stored",
+    }
+    assert not (tmp_path / "runs" / "Toy" / "smoke" / "SA1" / "seed1").exists()
+
+
 def test_sweep_rejects_bad_arguments(tmp_path):
     store = Store(tmp_path / "lb.sqlite")
     with pytest.raises(ValueError, match="backend"):

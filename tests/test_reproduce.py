@@ -13,7 +13,7 @@ from hadmc.latent_study import LatentStudy
 from leaderboard import claims
 from leaderboard.plots import binned_curve
 from leaderboard.ranking import group_cells
-from leaderboard.reproduce import REPORT, ReproduceConfig, reproduce
+from leaderboard.reproduce import REPORT, ReproduceConfig, _seed_coverage, reproduce
 
 OPT = 2.0
 
@@ -127,6 +127,18 @@ def test_latent_study_csv_round_trip(tmp_path) -> None:
         LatentStudy.from_csv("SA4", tmp_path / "bad.csv")
 
 
+def test_seed_coverage_lists_learned_cells_with_fewer_than_three_seeds() -> None:
+    full = _episodes("HaDMC", lambda s, k: 1.0, seeds=(0, 1, 2))
+    part = [
+        e
+        for e in _episodes("DQN", lambda s, k: 1.0, seeds=(0, 1, 2))
+        if e["seed"] == 0 or e["scenario"] == "SA1"
+    ]
+    grd = _episodes("GRD", lambda s, k: 1.0)  # registered as a heuristic: one seed is all it needs
+    coverage = _seed_coverage(group_cells(full + part + grd), ["HaDMC", "DQN", "GRD"])
+    assert coverage == [("DQN", "SA1: 0,1,2, SA2: 0, SA3: 0, SA4: 0, SR1: 0, SR2: 0, SR3: 0, SR4: 0")]
+
+
 def test_reproduce_rejects_bad_arguments(tmp_path) -> None:
     with pytest.raises(ConfigError, match="seeds"):
         ReproduceConfig(seeds=())
@@ -179,6 +191,12 @@ def test_reproduce_non_learned_competitors_and_rerun_reuses_cells(tmp_path, caps
     assert "0 newly stored, 3 reused" in (tmp_path / "report" / REPORT).read_text()
     assert main([*args[:-2], "--bootstrap", "0"]) == 2
     assert "n_boot" in capsys.readouterr().err
+    learned = [*args[:8], "GRD,DQN", *args[9:], "--no-train"]  # DQN never trained: missing, not run
+    assert main(learned) == 0
+    report = (tmp_path / "report" / REPORT).read_text()
+    assert "1 missing (not trained)" in report and "**Missing cells: 1**" in report
+    assert "| GRD | 0.712 [" in report and "| DQN |" not in report
+    assert not (tmp_path / "runs" / "DQN").exists()
 
 
 @pytest.mark.slow
