@@ -287,7 +287,7 @@ def _latent_claim(study: Any) -> claims_mod.Claim:
 
 
 def _seed_coverage(cells: Any, names: Sequence[str]) -> list[tuple[str, str]]:
-    """(competitor, "SA1: 0, SA2: 0, 1") for every learned competitor with < 3 seeds somewhere."""
+    """(competitor, "SA1: 0,1,2, SA2: 0") for every learned competitor with < 3 seeds somewhere."""
     seeds: dict[str, dict[str, set[int]]] = {}
     for (comp, _version, _budget), by_cell in cells.items():
         for (seed, _did), e in by_cell.items():
