@@ -32,7 +32,7 @@ from leaderboard.competitors import competitor_names, get_budget, get_competitor
 from leaderboard.ranking import build_rows, group_cells
 from leaderboard.scores import optimum_lookup
 from leaderboard.store import Store
-from leaderboard.sweep import CellOutcome, SweepCell, run_sweep
+from leaderboard.sweep import SUBMISSION_FILE, CellOutcome, SweepCell, run_sweep
 from leaderboard.table import to_markdown
 
 REPORT = "report.md"
@@ -233,15 +233,17 @@ def read_curve(path: pathlib.Path, key: str = "charts/episodic_return") -> tuple
 def _reward_curves(
     cfg: ReproduceConfig, names: Sequence[str], scenarios: Sequence[str]
 ) -> dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]]:
-    """competitor -> scenario -> one (steps, returns) per seed, for the learned competitors."""
+    """competitor -> scenario -> one (steps, returns) per seed, for the learned competitors' finished
+    cells (those with a submission: a run still training elsewhere is left out)."""
     out: dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]] = {}
     for name in names:
         if not get_competitor(name).is_learned:
             continue
         for s in scenarios:
             for seed in cfg.seeds:
-                path = SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir) / "metrics.csv"
-                if path.is_file():
+                cdir = SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir)
+                path = cdir / "metrics.csv"
+                if path.is_file() and (cdir / SUBMISSION_FILE).is_file():
                     curve = read_curve(path)
                     if curve[0].size:
                         out.setdefault(name, {}).setdefault(s, []).append(curve)

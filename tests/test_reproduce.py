@@ -13,7 +13,8 @@ from hadmc.latent_study import LatentStudy
 from leaderboard import claims
 from leaderboard.plots import binned_curve
 from leaderboard.ranking import group_cells
-from leaderboard.reproduce import REPORT, ReproduceConfig, _seed_coverage, reproduce
+from leaderboard.reproduce import REPORT, ReproduceConfig, _reward_curves, _seed_coverage, reproduce
+from leaderboard.sweep import SUBMISSION_FILE, SweepCell
 
 OPT = 2.0
 
@@ -137,6 +138,19 @@ def test_seed_coverage_lists_learned_cells_with_fewer_than_three_seeds() -> None
     grd = _episodes("GRD", lambda s, k: 1.0)  # registered as a heuristic: one seed is all it needs
     coverage = _seed_coverage(group_cells(full + part + grd), ["HaDMC", "DQN", "GRD"])
     assert coverage == [("DQN", "SA1: 0,1,2, SA2: 0, SA3: 0, SA4: 0, SR1: 0, SR2: 0, SR3: 0, SR4: 0")]
+
+
+def test_reward_curves_come_from_finished_cells_only(tmp_path) -> None:
+    cfg = ReproduceConfig(budget="smoke", seeds=(0, 1), runs_dir=tmp_path)
+    for seed in (0, 1):
+        cdir = SweepCell("DQN", "SA1", seed, "smoke").directory(tmp_path)
+        cdir.mkdir(parents=True)
+        (cdir / "metrics.csv").write_text(f"step,key,value\n10,charts/episodic_return,{seed}.5\n")
+    (SweepCell("DQN", "SA1", 0, "smoke").directory(tmp_path) / SUBMISSION_FILE).write_text("{}")
+    curves = _reward_curves(cfg, ["DQN", "GRD"], ["SA1"])  # seed 1 is still training: left out
+    assert list(curves) == ["DQN"] and len(curves["DQN"]["SA1"]) == 1
+    steps, values = curves["DQN"]["SA1"][0]
+    assert steps.tolist() == [10] and values.tolist() == [0.5]
 
 
 def test_reproduce_rejects_bad_arguments(tmp_path) -> None:
