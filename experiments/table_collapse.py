@@ -45,11 +45,13 @@ def main() -> None:
         paper_l1 = pretrain.reconstruction_loss
         pretrain.reconstruction_loss = lambda eh, e, ch, c, a: paper_l1(eh, e.detach(), ch, c, a)
     trainer.fit(data, steps, np.random.default_rng(args.seed))
-    rows = torch.tanh(decoder.table.weight).detach().numpy()
+    with torch.no_grad():
+        rows = decoder.table.codes().numpy()
     dist = np.linalg.norm(rows[:, None] - rows[None], axis=-1)
     np.fill_diagonal(dist, np.inf)
     z = np.random.default_rng(args.seed + 1).uniform(-1, 1, (10_000, cfg.kappa1))
-    out = np.argmin(np.linalg.norm(z[:, None] - rows[None], axis=-1), axis=1)
+    with torch.no_grad():
+        out = decoder.discrete(torch.as_tensor(z, dtype=torch.float32)).numpy()
     print(f"{args.scenario}, L1 target {args.target}, {steps} decoder steps, {len(rows)} rows")
     print("  nearest-row distance per row:", [round(float(d), 3) for d in dist.min(axis=1)])
     print(

@@ -49,6 +49,8 @@ PACKAGES = (
     "highspy",
     "matplotlib",
 )
+PROTOCOL_SEEDS = 3
+"""Training seeds per learned (competitor, scenario) that the leaderboard protocol asks for."""
 TYPES = {
     "A": [s for s in C.SCENARIOS if s.startswith("SA")],
     "R": [s for s in C.SCENARIOS if s.startswith("SR")],
@@ -289,14 +291,15 @@ def _latent_claim(study: Any) -> claims_mod.Claim:
 
 
 def _seed_coverage(cells: Any, names: Sequence[str]) -> list[tuple[str, str]]:
-    """(competitor, "SA1: 0,1,2, SA2: 0") for every learned competitor with < 3 seeds somewhere."""
+    """(competitor, "SA1: 0,1,2, SA2: 0") for every learned competitor with fewer than
+    ``PROTOCOL_SEEDS`` seeds on some scenario."""
     seeds: dict[str, dict[str, set[int]]] = {}
     for (comp, _version, _budget), by_cell in cells.items():
         for (seed, _did), e in by_cell.items():
             seeds.setdefault(comp, {}).setdefault(e["scenario"], set()).add(seed)
     out = []
     for n in names:
-        if n in seeds and get_competitor(n).is_learned and min(map(len, seeds[n].values())) < 3:
+        if n in seeds and get_competitor(n).is_learned and min(map(len, seeds[n].values())) < PROTOCOL_SEEDS:
             by_scen = seeds[n]
             text = ", ".join(
                 f"{s}: {','.join(map(str, sorted(by_scen[s])))}" for s in C.SCENARIOS if s in by_scen
@@ -383,9 +386,9 @@ def _report(
     few = _seed_coverage(cells, names)
     if few:
         lines += [
-            "**Fewer than 3 training seeds** for the cells below: their CIs cover the variation over "
-            "test deployments and the seeds there are, not over 3 training seeds as the leaderboard "
-            "protocol asks.",
+            f"**Fewer than {PROTOCOL_SEEDS} training seeds** for the cells below: their CIs cover the "
+            "variation over test deployments and the seeds there are, not over "
+            f"{PROTOCOL_SEEDS} training seeds as the leaderboard protocol asks.",
             "",
             "| competitor | scenario: seeds |",
             "|---|---|",

@@ -245,7 +245,7 @@ def run_sweep(
         elif path.exists():
             outcomes.append(_submit_file(store, cell, path))
             bar.update()
-        elif not train and cell.budget is not None:
+        elif not train and by_name[cell.competitor].is_learned:
             outcomes.append(CellOutcome(cell, "missing", "no submission file, and train=False"))
             bar.update()
         else:
