@@ -21,24 +21,14 @@ from typing import Any
 import platformdirs
 
 from drone_charger_marl.errors import SubmissionError
-from leaderboard.verify import VerifiedSubmission
+from leaderboard.verify import REQUIRED_METRICS, VerifiedSubmission
 
 SCHEMA_VERSION = "1"
 BUSY_TIMEOUT_S = 60.0
 """How long a writer waits for another writer's transaction before giving up."""
 DB_ENV = "DCMARL_DB"
-EPISODE_COLUMNS = (
-    "objective",
-    "utility",
-    "total_time",
-    "flight_time",
-    "observing_time",
-    "charging_time",
-    "waiting_time",
-    "charging_stops",
-    "success",
-    "stages",
-)
+EPISODE_COLUMNS = (*REQUIRED_METRICS, "stages")
+"""Per-episode columns of the episodes table: what verify requires, plus the stage count."""
 
 _SCHEMA = """
 CREATE TABLE IF NOT EXISTS meta (key TEXT PRIMARY KEY, value TEXT NOT NULL);

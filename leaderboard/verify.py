@@ -16,6 +16,7 @@ from typing import Any
 from drone_charger_marl.constants import SPEC_VERSION
 from drone_charger_marl.episodes import replay_stages
 from drone_charger_marl.errors import InvalidActionError, InvalidActionTypeError, SubmissionError
+from drone_charger_marl.simulator import METRIC_KEYS
 from drone_charger_marl.standard_set import load_deployments
 from leaderboard.competitors import BUDGETS, COMPETITORS, KINDS, load_plugins
 from leaderboard.submission import SUBMISSION_FORMAT
@@ -25,17 +26,7 @@ REL_TOL = 1e-9
 ABS_TOL = 1e-12
 """Absolute floor of the comparison, so a claimed 0.0 may differ from a recomputed 1e-17."""
 
-REQUIRED_METRICS = (
-    "objective",
-    "utility",
-    "total_time",
-    "flight_time",
-    "observing_time",
-    "charging_time",
-    "waiting_time",
-    "charging_stops",
-    "success",
-)
+REQUIRED_METRICS = tuple(k for k in METRIC_KEYS if k not in ("failed", "truncated", "stages"))
 """SPEC 4 metrics every episode must claim (the ones the leaderboard shows)."""
 BOOL_METRICS = ("success", "failed", "truncated")
 INT_METRICS = ("charging_stops", "stages")
