@@ -1,0 +1,87 @@
+"""Does the table's collapse hold HaDMC back? Train HaDMC with the embedding table frozen at its init.
+
+docs/hadmc.md ("the table partly collapses") measured that the paper's L1 pulls table rows together
+in pre-training (nearest-row distance 0.926 -> 0.021 on SA1). This trains the `cpu` HaDMC exactly as
+`dcmarl train HaDMC` does, except that pre-training's L1 optimiser leaves the table out: the rows stay
+at their N(0, 1)-clipped init (well apart), the AAE is still trained with the discriminator
+conditioned on (a_emb, s). The table is trained by nothing else, so this is the one change.
+
+    python experiments/frozen_table.py --scenario SA1 --seed 0 --out runs/frozen/SA1/seed0
+    dcmarl evaluate HaDMC --scenario SA1 --split test --seed 0 \
+        --checkpoint runs/frozen/SA1/seed0/policy.pt --out runs/frozen/SA1/seed0/submission.json
+    python experiments/frozen_table.py --summary runs/frozen runs/reproduce/HaDMC/cpu
+
+``--summary`` prints, per folder and scenario, the test objective / optimum over the seeds found
+(``<folder>/<scenario>/seed<K>/submission.json``, each verified by replay) with the leaderboard's
+95% bootstrap CI over seeds and deployments, and the successes per seed.
+"""
+
+from __future__ import annotations
+
+import argparse
+import pathlib
+
+import numpy as np
+import torch
+
+import hadmc.pretrain as pretrain
+from drone_charger_marl.optima import optimal_objective
+from leaderboard.competitors import Budget, get_competitor
+from leaderboard.scores import stratified_bootstrap
+from leaderboard.submission import read_submission
+from leaderboard.verify import verify_submission
+
+
+def _freeze_table() -> None:
+    """Rebuild the L1 optimiser of every DecoderTrainer over the encoder and decoder only."""
+    paper_init = pretrain.DecoderTrainer.__init__
+
+    def init(self, decoder, cfg, generator, device) -> None:  # type: ignore[no-untyped-def]
+        paper_init(self, decoder, cfg, generator, device)
+        aae = decoder.aae
+        params = list(aae.encoder.parameters()) + list(aae.decoder.parameters())
+        self.recon_opt = torch.optim.Adam(params, lr=cfg.decoder_lr)
+        decoder.table.weight.requires_grad_(False)
+
+    pretrain.DecoderTrainer.__init__ = init  # type: ignore[method-assign]
+
+
+def summarise(folder: pathlib.Path) -> None:
+    """Fraction of the optimum per scenario over the seeds stored under ``folder``."""
+    for scenario_dir in sorted(p for p in folder.iterdir() if (p / "seed0").is_dir()):
+        rows, successes = [], []
+        for path in sorted(scenario_dir.glob("seed*/submission.json")):
+            episodes = verify_submission(read_submission(path)).episodes
+            rows.append([e.metrics["objective"] / optimal_objective(e.deployment_id) for e in episodes])
+            successes.append(sum(bool(e.metrics["success"]) for e in episodes))
+        if not rows:
+            continue
+        mean, _ = stratified_bootstrap({scenario_dir.name: np.array(rows)})
+        print(
+            f"{folder} {scenario_dir.name}: {mean.point:.3f} [{mean.low:.3f}, {mean.high:.3f}] "
+            f"over {len(rows)} seeds, successes per seed {successes}"
+        )
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenario", default="SA1")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", help="run folder (required unless --summary)")
+    p.add_argument("--summary", nargs="+", type=pathlib.Path, help="summarise these folders instead")
+    args = p.parse_args()
+    if args.summary:
+        for folder in args.summary:
+            summarise(folder)
+        return
+    if args.out is None:
+        p.error("--out is required to train")
+    torch.set_num_threads(1)
+    _freeze_table()
+    get_competitor("HaDMC").train(
+        args.scenario, Budget("cpu", 40_000), args.seed, args.out, device="cpu", progress=False
+    )
+
+
+if __name__ == "__main__":
+    main()
