@@ -3,8 +3,10 @@
 docs/hadmc.md ("the table partly collapses") measured that the paper's L1 pulls table rows together
 in pre-training (nearest-row distance 0.926 -> 0.021 on SA1). This trains the `cpu` HaDMC exactly as
 `dcmarl train HaDMC` does, except that pre-training's L1 optimiser leaves the table out: the rows stay
-at their N(0, 1)-clipped init (well apart), the AAE is still trained with the discriminator
-conditioned on (a_emb, s). The table is trained by nothing else, so this is the one change.
+at their N(0, 1)-clipped init (nearest rows 0.2-1.0 apart, against 0.004 after the paper's L1), the
+AAE is still trained with the discriminator conditioned on (a_emb, s). The table is trained by
+nothing else, so this is the one change (the rebuilt L1 optimiser is torch's plain Adam, the same
+algorithm as the trainer's fused kernel; the runs in docs/hadmc.md used this script as it is).
 
     python experiments/frozen_table.py --scenario SA1 --seed 0 --out runs/frozen/SA1/seed0
     dcmarl evaluate HaDMC --scenario SA1 --split test --seed 0 \
