@@ -12,9 +12,11 @@ from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import Generators
 from baselines.common.td3 import TD3, TD3Hyperparameters
 from baselines.common.time_map import TimeMap
+from drone_charger_marl.errors import ConfigError
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
 from hadmc.networks import LatentActor
+from hadmc.shield import ObserveShield
 
 
 def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Generator) -> ActionDecoder:
@@ -28,6 +30,37 @@ def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Gener
     return decoder
 
 
+def decode_action(
+    cfg: HaDMCConfig,
+    decoder: ActionDecoder,
+    ranges: TimeMap,
+    shield: ObserveShield | None,
+    latent: np.ndarray,
+    mask: np.ndarray | None,
+    obs: np.ndarray | None,
+) -> tuple[int, float]:
+    """Latent [z, x] -> (a_dis, time): the env's mask refined by the learner options, then decoded."""
+    mask = refine_mask(cfg, ranges.m, shield, mask, obs)
+    a_dis, u = decoder.decode_one(latent, mask, cfg.kappa1)
+    time = ranges.to_time(a_dis, u)
+    if shield is not None and obs is not None:
+        time = shield.cap_time(obs, a_dis, time)
+    return a_dis, time
+
+
+def refine_mask(
+    cfg: HaDMCConfig, m: int, shield: ObserveShield | None, mask: np.ndarray | None, obs: np.ndarray | None
+) -> np.ndarray | None:
+    """The env's joint mask with the options ``mask_idle_rendezvous`` and ``shield_observe`` applied."""
+    if obs is None:
+        return mask
+    if shield is not None:  # first: charging in place may be the only way on from a dead end
+        mask = shield.refine(obs, mask)
+    if cfg.mask_idle_rendezvous:
+        mask = forbid_idle_rendezvous(obs, mask, m)
+    return mask
+
+
 def build_actor(cfg: HaDMCConfig, obs_dim: int, generator: torch.Generator) -> LatentActor:
     actor = LatentActor(obs_dim, cfg.kappa1, cfg.x_dim, cfg.hidden)
     kaiming_init(actor, generator)
@@ -38,9 +71,19 @@ class HaDMCAgent:
     """Acts with latent actions decoded into joint hybrid actions; learns with TD3 on (s, [z, x])."""
 
     def __init__(
-        self, cfg: HaDMCConfig, obs_dim: int, ranges: TimeMap, gens: Generators, device: torch.device
+        self,
+        cfg: HaDMCConfig,
+        obs_dim: int,
+        ranges: TimeMap,
+        gens: Generators,
+        device: torch.device,
+        shield: ObserveShield | None = None,
     ) -> None:
+        """``shield`` is required when ``cfg.shield_observe`` (it carries the deployment's constants)."""
+        if cfg.shield_observe and shield is None:
+            raise ConfigError("shield_observe (True) needs the agent's shield (an ObserveShield); got None.")
         self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
+        self.shield = shield if cfg.shield_observe else None
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
         actor = build_actor(cfg, obs_dim, gens.torch)
         critic = TwinCritic(obs_dim, cfg.kappa1 + cfg.x_dim, cfg.hidden)
@@ -64,10 +107,8 @@ class HaDMCAgent:
     def to_env_action(
         self, latent: np.ndarray, mask: np.ndarray | None, obs: np.ndarray | None = None
     ) -> tuple[int, np.ndarray]:
-        if self.cfg.mask_idle_rendezvous and obs is not None:
-            mask = forbid_idle_rendezvous(obs, mask, self.ranges.m)
-        a_dis, u = self.decoder.decode_one(latent, mask, self.cfg.kappa1)
-        return a_dis, np.array([self.ranges.to_time(a_dis, u)], dtype=np.float32)
+        a_dis, time = decode_action(self.cfg, self.decoder, self.ranges, self.shield, latent, mask, obs)
+        return a_dis, np.array([time], dtype=np.float32)
 
     def explore(self, obs: np.ndarray, mask: np.ndarray) -> tuple[tuple[int, np.ndarray], np.ndarray]:
         """Gaussian noise sigma on every element of z and x, clipped back to [-1, 1].
@@ -77,8 +118,7 @@ class HaDMCAgent:
         """
         eps = self.cfg.random_action_prob
         if eps > 0.0 and self.gens.numpy.random() < eps:
-            if self.cfg.mask_idle_rendezvous:
-                mask = forbid_idle_rendezvous(obs, mask, self.ranges.m)
+            mask = refine_mask(self.cfg, self.ranges.m, self.shield, mask, obs)
             allowed = np.flatnonzero(mask) if mask.any() else np.arange(len(mask))
             a = int(self.gens.numpy.choice(allowed))
             z = self.decoder.codes_np()[a]

@@ -84,6 +84,11 @@ class HaDMCConfig:
     """Learner-side, not the paper's: at decode time (training and the saved policy) also forbid
     charging at the charging point where the drone already is, which only repeats the charge just
     made (``hadmc.decoder.forbid_idle_rendezvous``). Off by default (the env's mask only)."""
+    shield_observe: bool = False
+    """Learner-side, not the paper's: at decode time (training and the saved policy) forbid observing
+    p_{i+1} when the drone could not reach any charging point afterwards, and cap the observation
+    time at the largest survivable one (``hadmc.shield``; lossless: only moves into a certain failure
+    are removed). Off by default (the env's mask only)."""
     random_action_prob: float = 0.0
     """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
     drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
@@ -136,7 +141,7 @@ class HaDMCConfig:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:
             raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
-        for name in ("truncation_as_failure", "mask_idle_rendezvous"):
+        for name in ("truncation_as_failure", "mask_idle_rendezvous", "shield_observe"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
         p = self.random_action_prob

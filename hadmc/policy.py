@@ -20,9 +20,9 @@ from drone_charger_marl import constants as C
 from drone_charger_marl.env import DRONE, DroneChargerParallelEnv
 from drone_charger_marl.errors import CheckpointError
 from drone_charger_marl.joint import joint_mask
-from hadmc.agent import build_actor, build_decoder
+from hadmc.agent import build_actor, build_decoder, decode_action
 from hadmc.config import HaDMCConfig
-from hadmc.decoder import forbid_idle_rendezvous
+from hadmc.shield import ObserveShield
 
 POLICY_KIND = "hadmc-policy"
 TRAINING_ONLY = ("aae.encoder.", "aae.discriminator.")
@@ -37,6 +37,7 @@ def save_policy(
     ranges: TimeMap,
     actor: torch.nn.Module,
     decoder: torch.nn.Module,
+    shield: ObserveShield,
     info: dict[str, Any],
 ) -> None:
     save_checkpoint(
@@ -47,6 +48,7 @@ def save_policy(
             "scenario": scenario,
             "obs_dim": obs_dim,
             "ranges": {"m": ranges.m, "observe": list(ranges.observe), "charge": list(ranges.charge)},
+            "shield": shield.to_dict(),
             "actor": {k: v.cpu() for k, v in actor.state_dict().items()},
             "decoder": {
                 k: v.cpu() for k, v in decoder.state_dict().items() if not k.startswith(TRAINING_ONLY)
@@ -69,6 +71,8 @@ class HaDMCPolicy:
             gen = torch.Generator().manual_seed(0)  # weights are overwritten below
             self.actor = build_actor(self.cfg, int(data["obs_dim"]), gen)
             self.decoder = build_decoder(self.cfg, int(data["obs_dim"]), self.ranges.m, gen)
+            # files written before the shield existed have no "shield" and the option off
+            self.shield = ObserveShield.from_dict(data["shield"]) if self.cfg.shield_observe else None
             self.actor.load_state_dict(data["actor"])
             missing, unexpected = self.decoder.load_state_dict(data["decoder"], strict=False)
             if unexpected or any(not k.startswith(TRAINING_ONLY) for k in missing):
@@ -90,10 +94,7 @@ class HaDMCPolicy:
     @torch.no_grad()
     def joint_action(self, obs: np.ndarray, mask: np.ndarray | None) -> tuple[int, float]:
         latent = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0].numpy()
-        if self.cfg.mask_idle_rendezvous:
-            mask = forbid_idle_rendezvous(obs, mask, self.ranges.m)
-        a_dis, u = self.decoder.decode_one(latent, mask, self.cfg.kappa1)
-        return a_dis, self.ranges.to_time(a_dis, u)
+        return decode_action(self.cfg, self.decoder, self.ranges, self.shield, latent, mask, obs)
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
         a_dis, time = self.joint_action(observations[DRONE], joint_mask(infos, self.ranges.m))

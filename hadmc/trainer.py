@@ -30,6 +30,7 @@ from hadmc.agent import HaDMCAgent
 from hadmc.config import HaDMCConfig
 from hadmc.policy import save_policy
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
+from hadmc.shield import ObserveShield
 
 RUN_KIND = "hadmc-run"
 
@@ -80,7 +81,8 @@ def train_hadmc(
     env = JointEnv(deployments=train_deps, reward=cfg.reward)
     obs_dim = int(env.observation_space.shape[0])
     ranges = TimeMap.from_params(env.m, train_deps[0].params)
-    agent = HaDMCAgent(cfg, obs_dim, ranges, gens, dev)
+    shield = ObserveShield.from_params(env.m, train_deps[0].params)
+    agent = HaDMCAgent(cfg, obs_dim, ranges, gens, dev, shield)
     replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
     loop_cfg = LoopConfig(
         total_steps=cfg.total_steps,
@@ -115,6 +117,7 @@ def train_hadmc(
             ranges,
             agent.td3.actor,
             agent.decoder,
+            shield,
             {"step": loop.state.steps, "seed": seed, **scalars},
         )
 
@@ -146,6 +149,7 @@ def train_hadmc(
         ranges,
         agent.td3.actor,
         agent.decoder,
+        shield,
         {"step": state.steps, "seed": seed},
     )
     return TrainResult(out / "policy.pt", state)

@@ -1,0 +1,138 @@
+"""HaDMC's observe shield (``hadmc.shield``): it removes only moves into a certain failure."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from baselines.common.seeding import make_generators
+from baselines.common.time_map import TimeMap
+from baselines.optimal import solve
+from drone_charger_marl import constants as C
+from drone_charger_marl.env import CHARGER, DRONE
+from drone_charger_marl.errors import CheckpointError, ConfigError
+from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.standard_set import load_deployments
+from hadmc.agent import HaDMCAgent, refine_mask
+from hadmc.config import HaDMCConfig
+from hadmc.policy import HaDMCPolicy
+from hadmc.shield import MARGIN, ObserveShield
+from hadmc.trainer import train_hadmc
+
+torch.set_num_threads(1)
+
+
+def _shield(env: JointEnv) -> ObserveShield:
+    return ObserveShield.from_params(env.m, env.parallel.deployments[0].params)
+
+
+def test_max_observe_time_is_the_energy_left_after_the_cheapest_way_on() -> None:
+    env = JointEnv(deployments=load_deployments("SA2", "test")[:1])
+    obs, info = env.reset(seed=0)
+    shield, sim = _shield(env), env.sim
+    for _ in range(4):  # observe the first PoIs with tau_min, then check the numbers by hand
+        nxt = sim.next_node()
+        via = min(sim.t_drone[nxt][k] for k in range(sim.m))
+        by_hand = (sim.energy - C.GAMMA_F * (sim.t_drone[sim.pos][nxt] + via)) / C.GAMMA_O
+        assert shield.max_observe_time(obs) == pytest.approx(by_hand, abs=1e-4)
+        assert shield.tau_min(obs) == pytest.approx(sim.tau_min[sim.done])
+        obs, _, _, _, info = env.step((env.m, np.array([4.0], dtype=np.float32)))
+    assert shield.cap_time(obs, 0, 7.5) == 7.5  # charging times are left alone
+    assert shield.max_observe_time(obs) < shield.tau_min(obs)  # 4 PoIs on: a dead end ahead
+    assert shield.cap_time(obs, env.m, 8.0) == shield.tau_min(obs)  # never below tau_min
+    obs, info = env.reset(seed=0)
+    assert 8.0 < shield.max_observe_time(obs)  # full battery: nothing to cap
+    assert shield.cap_time(obs, env.m, 8.0) == 8.0
+
+
+def test_shield_forbids_exactly_the_observations_that_strand_the_drone() -> None:
+    """Observe for tau_min whenever the env's mask allows it: each move the shield forbade fails."""
+    deployments = load_deployments("SA4", "train")[:20]
+    env = JointEnv(deployments=deployments)
+    shield = _shield(env)
+    forbidden = 0
+    for d in deployments:
+        obs, info = env.reset(options={"deployment": d})
+        while info["action_mask"][env.m :].any():
+            mask = info["action_mask"]
+            refined = shield.refine(obs, mask)
+            assert refined is not None and refined.any() and np.all(refined <= mask)
+            allowed = bool(refined[env.m :].any())
+            obs, _, term, trunc, info = env.step((env.m, np.array([4.0])))
+            assert (env.sim.failure == "stranded") == (not allowed), (d.id, env.sim.done)  # none is tight
+            forbidden += not allowed
+            if term or trunc:
+                break
+    assert forbidden >= 5
+    assert shield.refine(obs, None) is None
+
+
+@pytest.mark.parametrize("scenario", C.SCENARIOS)
+def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
+    """Lossless: the certified optimum's every stage is allowed and its tau is never capped."""
+    deployments = load_deployments(scenario, "test")[:10]
+    env = JointEnv(deployments=deployments)
+    shield = _shield(env)
+    for d in deployments:
+        obs, info = env.reset(options={"deployment": d})
+        for stage in solve(d).schedule:
+            (a, tau), (ck, tau_c) = stage[DRONE], stage[CHARGER]
+            a_dis = env.m * int(a) + int(ck)
+            time = tau if a == 1 else tau_c
+            assert shield.refine(obs, info["action_mask"])[a_dis] == 1, (d.id, stage)
+            if a == 1 and env.sim.done < env.sim.n:
+                assert shield.cap_time(obs, a_dis, time) == pytest.approx(time, abs=2 * MARGIN)
+            obs, _, term, trunc, info = env.step((a_dis, np.array([time], dtype=np.float64)))
+        assert term and info["metrics"]["success"]
+
+
+@pytest.mark.parametrize("scenario", ["SA1", "SA4", "SR4"])
+def test_random_play_under_the_shield_never_fails(scenario: str) -> None:
+    deployments = load_deployments(scenario, "train")[:20]
+    env = JointEnv(deployments=deployments)
+    shield = _shield(env)
+    ranges = TimeMap.from_params(env.m, deployments[0].params)
+    cfg = HaDMCConfig(mask_idle_rendezvous=True, shield_observe=True)
+    rng = np.random.default_rng(0)
+    outcomes = {"failed": 0, "success": 0, "truncated": 0}
+    for d in deployments:
+        obs, info = env.reset(options={"deployment": d})
+        while True:
+            mask = refine_mask(cfg, env.m, shield, info["action_mask"], obs)
+            allowed = np.flatnonzero(mask)
+            observe = allowed[allowed >= env.m]
+            a_dis = int(rng.choice(observe if observe.size and rng.random() < 0.8 else allowed))
+            time = shield.cap_time(obs, a_dis, ranges.to_time(a_dis, rng.uniform(-1.0, 1.0)))
+            obs, _, term, trunc, info = env.step((a_dis, np.array([time])))
+            if term or trunc:
+                outcomes["failed" if env.sim.failed else ("success" if term else "truncated")] += 1
+                break
+    assert outcomes["failed"] == 0, outcomes
+    assert outcomes["success"] >= 15, outcomes
+
+
+def test_shield_observe_is_off_by_default_and_validated() -> None:
+    assert HaDMCConfig().shield_observe is False
+    with pytest.raises(ConfigError, match="shield_observe"):
+        HaDMCConfig(shield_observe=1)
+    ranges = TimeMap(4, (4.0, 8.0), (0.0, 10.0))
+    cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), shield_observe=True)
+    with pytest.raises(ConfigError, match="shield_observe"):
+        HaDMCAgent(cfg, 78, ranges, make_generators(0), torch.device("cpu"))
+
+
+def test_a_shielded_policy_file_carries_its_shield(tmp_path) -> None:
+    tiny = dict(
+        pretrain_buffer_size=300, pretrain_steps=5, pretrain_batch_size=64, batch_size=32, total_steps=120,
+        eval_every=120, checkpoint_every=120, eval_deployments=2, hidden=(16, 16), decoder_hidden=(16, 16),
+    )  # fmt: skip
+    result = train_hadmc("SA1", HaDMCConfig(shield_observe=True, **tiny), 0, tmp_path, device="cpu", progress=False)
+    policy = HaDMCPolicy(result.policy_path, "SA1")
+    assert policy.shield == ObserveShield.from_params(4, load_deployments("SA1", "train")[0].params)
+    data = torch.load(result.policy_path, weights_only=True)
+    del data["shield"]
+    broken = tmp_path / "no_shield.pt"
+    torch.save(data, broken)
+    with pytest.raises(CheckpointError, match="malformed"):
+        HaDMCPolicy(broken, "SA1")
