@@ -84,6 +84,9 @@ class HaDMCConfig:
     """Learner-side, not the paper's: at decode time (training and the saved policy) also forbid
     charging at the charging point where the drone already is, which only repeats the charge just
     made (``hadmc.decoder.forbid_idle_rendezvous``). Off by default (the env's mask only)."""
+    reward_scale: float = 1.0
+    """Learner-side, not the paper's: the replay buffer stores the env's reward times this (the
+    sparse reward u(E)/t(E) is about 1e-3; critic targets of order 1 need about 1e3). 1: unscaled."""
     shield_observe: bool = False
     """Learner-side, not the paper's: at decode time (training and the saved policy) forbid observing
     p_{i+1} when the drone could not reach any charging point afterwards, and cap the observation
@@ -147,6 +150,9 @@ class HaDMCConfig:
         p = self.random_action_prob
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
             raise ConfigError(f"random_action_prob ({self.random_action_prob!r}) must be in [0, 1].")
+        r = self.reward_scale
+        if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 < r < float("inf"):
+            raise ConfigError(f"reward_scale ({self.reward_scale!r}) must be a finite number > 0.")
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

@@ -91,6 +91,7 @@ def train_hadmc(
         checkpoint_every=cfg.checkpoint_every,
         log_every=min(1000, cfg.eval_every),
         truncation_as_failure=cfg.truncation_as_failure,
+        reward_scale=cfg.reward_scale,
     )
 
     def save_run(loop_state: dict[str, Any]) -> None:

@@ -402,6 +402,33 @@ def test_truncation_as_failure_changes_only_the_stored_target(tmp_path, as_failu
         HaDMCConfig(truncation_as_failure=1)
 
 
+@pytest.mark.parametrize("reward", ["paper", "sparse"])
+def test_reward_scale_multiplies_what_is_stored_and_sparse_truncation_costs_nothing(tmp_path, reward) -> None:
+    deps = load_deployments("SA1", "train")[:2]
+    env = JointEnv(deployments=deps, reward=reward)
+    limit = 3 * (env.n + 1)
+    stored = {}
+    for scale in (1.0, 1000.0):
+        replay = ReplayBuffer(200, 78, 2)
+        cfg = LoopConfig(limit, 10_000, 10_000, 10_000, truncation_as_failure=True, reward_scale=scale)
+        logger = RunLogger(tmp_path / str(scale))
+        loop = OffPolicyLoop(
+            env, _Staller(), replay, cfg, make_generators(0), logger, deps[:1], lambda s: None, lambda s: None, 0
+        )
+        loop.run(progress=False)
+        logger.close()
+        stored[scale] = replay.reward[:limit, 0].copy()
+    # the sparse reward's failure is worth 0, so its truncation is stored as 0 (and no bootstrap)
+    last = -20.0 * env.n if reward == "paper" else 0.0
+    assert stored[1.0][-1] == last and np.array_equal(stored[1000.0], 1000.0 * stored[1.0])
+    assert HaDMCConfig().reward_scale == 1.0
+    for bad in (0, -1.0, float("inf"), True, "1"):
+        with pytest.raises(ConfigError, match="reward_scale"):
+            HaDMCConfig(reward_scale=bad)
+        with pytest.raises(ConfigError, match="reward_scale"):
+            LoopConfig(10, 1, 1, 1, reward_scale=bad)
+
+
 def test_mask_idle_rendezvous_forbids_charging_where_the_drone_already_is() -> None:
     env = JointEnv(deployments=load_deployments("SA1", "train")[:1])
     obs, info = env.reset(seed=0)

@@ -24,15 +24,29 @@ from baselines.common.seeding import Generators, numpy_state, set_numpy_state
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.reward import stage_reward
 
 
 def truncation_penalty(env: JointEnv) -> float:
-    """The env's own Case C penalty xi3 (n - sum nu) for the episode as it stands (SPEC 5).
+    """The env's own failure reward for the episode as it stands (SPEC 5): the paper's Case C
+    penalty xi3 (n - sum nu), or 0 with the sparse reward.
 
     Used only by learners that treat a time-limit truncation as a failure in their targets.
     """
     sim = env.sim
-    return float(sim.reward_cfg.xi3 * (env.n - sim.sum_nu))
+    return float(
+        stage_reward(
+            sim.reward_cfg,
+            "fail",
+            done=sim.done,
+            n=env.n,
+            utility=sim.utility,
+            clock=sim.t_d,
+            energy_start=sim.energy,
+            capacity=sim.capacity,
+            utility_sum_nu=sim.sum_nu,
+        )
+    )
 
 
 class OffPolicyAgent(Protocol):
@@ -69,13 +83,20 @@ class LoopConfig:
     """Learner-side only: store a time-limit truncation in the replay buffer as a failure, i.e. with
     the env's Case C penalty xi3 (n - sum nu) added to the stage reward and done = 1 (no bootstrap).
     The env's reward, the logged returns and every metric stay as the env reports them."""
+    reward_scale: float = 1.0
+    """Learner-side only: the replay buffer stores the reward (with any truncation penalty) times
+    this, so that a reward of tiny magnitude (the sparse u(E)/t(E), about 1e-3) gives the critic
+    targets of order 1. The logged returns stay as the env reports them."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.truncation_as_failure, bool):
             raise ConfigError(f"truncation_as_failure ({self.truncation_as_failure!r}) must be a bool.")
+        scale = self.reward_scale
+        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale < float("inf"):
+            raise ConfigError(f"reward_scale ({scale!r}) must be a finite number > 0.")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name == "truncation_as_failure":
+            if field.name in ("truncation_as_failure", "reward_scale"):
                 continue
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{field.name} ({value!r}) must be a positive integer.")
@@ -167,9 +188,10 @@ class OffPolicyLoop:
             env_action, stored = self.agent.explore(obs, info["action_mask"])
             next_obs, reward, term, trunc, info = self.env.step(env_action)
             if trunc and not term and cfg.truncation_as_failure:
-                self.replay.add(obs, stored, reward + truncation_penalty(self.env), next_obs, True)
+                penalised = reward + truncation_penalty(self.env)
+                self.replay.add(obs, stored, cfg.reward_scale * penalised, next_obs, True)
             else:
-                self.replay.add(obs, stored, reward, next_obs, term)
+                self.replay.add(obs, stored, cfg.reward_scale * reward, next_obs, term)
             obs = next_obs
             st.steps += 1
             ep_return += reward
