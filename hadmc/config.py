@@ -87,6 +87,10 @@ class HaDMCConfig:
     reward_scale: float = 1.0
     """Learner-side, not the paper's: the replay buffer stores the env's reward times this (the
     sparse reward u(E)/t(E) is about 1e-3; critic targets of order 1 need about 1e3). 1: unscaled."""
+    progress_reward: float = 0.0
+    """Learner-side, not the paper's: the replay buffer's reward also gets this times the fraction of
+    the PoIs observed in the stage, after ``reward_scale`` (at most this much per episode; a dense
+    progress signal for the sparse reward). 0: none."""
     shield_observe: bool = False
     """Learner-side, not the paper's: at decode time (training and the saved policy) forbid observing
     p_{i+1} when the drone could not reach any charging point afterwards, and cap the observation
@@ -153,6 +157,9 @@ class HaDMCConfig:
         r = self.reward_scale
         if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 < r < float("inf"):
             raise ConfigError(f"reward_scale ({self.reward_scale!r}) must be a finite number > 0.")
+        b = self.progress_reward
+        if isinstance(b, bool) or not isinstance(b, (int, float)) or not 0.0 <= b < float("inf"):
+            raise ConfigError(f"progress_reward ({self.progress_reward!r}) must be a finite number >= 0.")
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

@@ -92,6 +92,7 @@ def train_hadmc(
         log_every=min(1000, cfg.eval_every),
         truncation_as_failure=cfg.truncation_as_failure,
         reward_scale=cfg.reward_scale,
+        progress_reward=cfg.progress_reward,
     )
 
     def save_run(loop_state: dict[str, Any]) -> None:

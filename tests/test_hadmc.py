@@ -402,6 +402,37 @@ def test_truncation_as_failure_changes_only_the_stored_target(tmp_path, as_failu
         HaDMCConfig(truncation_as_failure=1)
 
 
+class _Observer(_Staller):
+    """Observes the next PoI for tau_min at every stage until the battery gives out."""
+
+    def explore(self, obs, mask):
+        return (4, np.array([4.0], dtype=np.float32)), np.zeros(2, dtype=np.float32)
+
+
+def test_progress_reward_adds_its_share_for_every_observed_poi(tmp_path) -> None:
+    deps = load_deployments("SA1", "train")[:1]
+    env = JointEnv(deployments=deps, reward="sparse")
+    stored = {}
+    for bonus in (0.0, 0.5):
+        replay = ReplayBuffer(200, 78, 2)
+        cfg = LoopConfig(30, 10_000, 10_000, 10_000, reward_scale=1000.0, progress_reward=bonus)
+        logger = RunLogger(tmp_path / str(bonus))
+        OffPolicyLoop(
+            env, _Observer(), replay, cfg, make_generators(0), logger, deps, lambda s: None, lambda s: None, 0
+        ).run(progress=False)
+        logger.close()
+        k = len(replay)
+        stored[bonus] = (replay.reward[:k, 0].copy(), replay.next_obs[:k, 4] - replay.obs[:k, 4])
+    (plain, _), (shaped, progress) = stored[0.0], stored[0.5]
+    observed = progress > 0  # the stage raised obs[4] = done / n (also the one that then strands)
+    assert observed.sum() >= 3 and np.allclose(progress[observed], 1.0 / env.n)
+    assert np.allclose(shaped - plain, np.where(observed, 0.5 / env.n, 0.0))
+    with pytest.raises(ConfigError, match="progress_reward"):
+        HaDMCConfig(progress_reward=-1.0)
+    with pytest.raises(ConfigError, match="progress_reward"):
+        LoopConfig(10, 1, 1, 1, progress_reward=float("nan"))
+
+
 @pytest.mark.parametrize("reward", ["paper", "sparse"])
 def test_reward_scale_multiplies_what_is_stored_and_sparse_truncation_costs_nothing(tmp_path, reward) -> None:
     deps = load_deployments("SA1", "train")[:2]

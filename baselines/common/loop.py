@@ -88,15 +88,23 @@ class LoopConfig:
     this, so that a reward of tiny magnitude (the sparse u(E)/t(E), about 1e-3) gives the critic
     targets of order 1. The logged returns stay as the env reports them."""
 
+    progress_reward: float = 0.0
+    """Learner-side only: the replay buffer's reward also gets this times the fraction of the PoIs
+    observed in the stage, added after ``reward_scale`` (so a whole episode adds at most this much);
+    a dense signal for progress where the env's reward is sparse. 0: none."""
+
     def __post_init__(self) -> None:
         if not isinstance(self.truncation_as_failure, bool):
             raise ConfigError(f"truncation_as_failure ({self.truncation_as_failure!r}) must be a bool.")
         scale = self.reward_scale
         if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale < float("inf"):
             raise ConfigError(f"reward_scale ({scale!r}) must be a finite number > 0.")
+        bonus = self.progress_reward
+        if isinstance(bonus, bool) or not isinstance(bonus, (int, float)) or not 0.0 <= bonus < float("inf"):
+            raise ConfigError(f"progress_reward ({bonus!r}) must be a finite number >= 0.")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name in ("truncation_as_failure", "reward_scale"):
+            if field.name in ("truncation_as_failure", "reward_scale", "progress_reward"):
                 continue
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{field.name} ({value!r}) must be a positive integer.")
@@ -186,12 +194,14 @@ class OffPolicyLoop:
         bar = tqdm(total=cfg.total_steps, initial=st.steps, disable=not progress, unit="step", smoothing=0.1)
         while st.steps < cfg.total_steps:
             env_action, stored = self.agent.explore(obs, info["action_mask"])
+            done_before = self.env.sim.done
             next_obs, reward, term, trunc, info = self.env.step(env_action)
+            progress = cfg.progress_reward * (self.env.sim.done - done_before) / self.env.n
             if trunc and not term and cfg.truncation_as_failure:
-                penalised = reward + truncation_penalty(self.env)
-                self.replay.add(obs, stored, cfg.reward_scale * penalised, next_obs, True)
+                learned = cfg.reward_scale * (reward + truncation_penalty(self.env)) + progress
+                self.replay.add(obs, stored, learned, next_obs, True)
             else:
-                self.replay.add(obs, stored, cfg.reward_scale * reward, next_obs, term)
+                self.replay.add(obs, stored, cfg.reward_scale * reward + progress, next_obs, term)
             obs = next_obs
             st.steps += 1
             ep_return += reward
