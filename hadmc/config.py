@@ -91,6 +91,9 @@ class HaDMCConfig:
     """Learner-side, not the paper's: the replay buffer's reward also gets this times the fraction of
     the PoIs observed in the stage, after ``reward_scale`` (at most this much per episode; a dense
     progress signal for the sparse reward). 0: none."""
+    n_step: int = 1
+    """Learner-side, not the paper's: TD targets over n-step returns (``baselines.common.replay.
+    NStepWriter``), which carry a sparse end-of-episode reward back n stages per update. 1: TD3's."""
     shield_observe: bool = False
     """Learner-side, not the paper's: at decode time (training and the saved policy) forbid observing
     p_{i+1} when the drone could not reach any charging point afterwards, and cap the observation
@@ -116,6 +119,7 @@ class HaDMCConfig:
             "eval_every",
             "eval_deployments",
             "checkpoint_every",
+            "n_step",
         )
         for name in positive_ints:
             value = getattr(self, name)

@@ -93,6 +93,8 @@ def train_hadmc(
         truncation_as_failure=cfg.truncation_as_failure,
         reward_scale=cfg.reward_scale,
         progress_reward=cfg.progress_reward,
+        n_step=cfg.n_step,
+        gamma=cfg.gamma,
     )
 
     def save_run(loop_state: dict[str, Any]) -> None:

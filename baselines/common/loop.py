@@ -19,7 +19,7 @@ from tqdm.auto import tqdm
 
 from baselines.common.evaluation import evaluate_objective
 from baselines.common.logger import RunLogger
-from baselines.common.replay import ReplayBuffer
+from baselines.common.replay import NStepWriter, ReplayBuffer
 from baselines.common.seeding import Generators, numpy_state, set_numpy_state
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.errors import ConfigError
@@ -93,7 +93,14 @@ class LoopConfig:
     observed in the stage, added after ``reward_scale`` (so a whole episode adds at most this much);
     a dense signal for progress where the env's reward is sparse. 0: none."""
 
+    n_step: int = 1
+    """Learner-side only: store n-step transitions (``replay.NStepWriter``); 1 is one-step TD."""
+    gamma: float = 1.0
+    """The learner's discount, which n-step returns need (unused when ``n_step`` is 1)."""
+
     def __post_init__(self) -> None:
+        if not 0.0 < self.gamma <= 1.0:
+            raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
         if not isinstance(self.truncation_as_failure, bool):
             raise ConfigError(f"truncation_as_failure ({self.truncation_as_failure!r}) must be a bool.")
         scale = self.reward_scale
@@ -104,7 +111,7 @@ class LoopConfig:
             raise ConfigError(f"progress_reward ({bonus!r}) must be a finite number >= 0.")
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name in ("truncation_as_failure", "reward_scale", "progress_reward"):
+            if field.name in ("truncation_as_failure", "reward_scale", "progress_reward", "gamma"):
                 continue
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{field.name} ({value!r}) must be a positive integer.")
@@ -159,6 +166,7 @@ class OffPolicyLoop:
         self.eval_deployments = list(eval_deployments)
         self.save_checkpoint_hook, self.on_new_best = save_checkpoint, on_new_best
         self.seed = seed
+        self.writer = NStepWriter(replay, cfg.n_step, cfg.gamma)  # empty between episodes, when checkpoints fall
         self.state = LoopState(next_eval=cfg.eval_every, next_checkpoint=cfg.checkpoint_every)
         self._env_rng_state: str | None = None
 
@@ -199,9 +207,9 @@ class OffPolicyLoop:
             progress = cfg.progress_reward * (self.env.sim.done - done_before) / self.env.n
             if trunc and not term and cfg.truncation_as_failure:
                 learned = cfg.reward_scale * (reward + truncation_penalty(self.env)) + progress
-                self.replay.add(obs, stored, learned, next_obs, True)
+                self.writer.add(obs, stored, learned, next_obs, True, True)
             else:
-                self.replay.add(obs, stored, cfg.reward_scale * reward + progress, next_obs, term)
+                self.writer.add(obs, stored, cfg.reward_scale * reward + progress, next_obs, term, term or trunc)
             obs = next_obs
             st.steps += 1
             ep_return += reward
