@@ -16,7 +16,7 @@ from drone_charger_marl.errors import ConfigError
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
 from hadmc.networks import LatentActor
-from hadmc.shield import ObserveShield
+from hadmc.shield import Shield
 
 
 def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Generator) -> ActionDecoder:
@@ -34,7 +34,7 @@ def decode_action(
     cfg: HaDMCConfig,
     decoder: ActionDecoder,
     ranges: TimeMap,
-    shield: ObserveShield | None,
+    shield: Shield | None,
     latent: np.ndarray,
     mask: np.ndarray | None,
     obs: np.ndarray | None,
@@ -44,14 +44,14 @@ def decode_action(
     a_dis, u = decoder.decode_one(latent, mask, cfg.kappa1)
     time = ranges.to_time(a_dis, u)
     if shield is not None and obs is not None:
-        time = shield.cap_time(obs, a_dis, time)
+        time = shield.clamp_time(obs, a_dis, time)
     return a_dis, time
 
 
 def refine_mask(
-    cfg: HaDMCConfig, m: int, shield: ObserveShield | None, mask: np.ndarray | None, obs: np.ndarray | None
+    cfg: HaDMCConfig, m: int, shield: Shield | None, mask: np.ndarray | None, obs: np.ndarray | None
 ) -> np.ndarray | None:
-    """The env's joint mask with the options ``mask_idle_rendezvous`` and ``shield_observe`` applied."""
+    """The env's joint mask with the options ``mask_idle_rendezvous`` and ``shield`` applied."""
     if obs is None:
         return mask
     if shield is not None:  # first: charging in place may be the only way on from a dead end
@@ -77,13 +77,13 @@ class HaDMCAgent:
         ranges: TimeMap,
         gens: Generators,
         device: torch.device,
-        shield: ObserveShield | None = None,
+        shield: Shield | None = None,
     ) -> None:
-        """``shield`` is required when ``cfg.shield_observe`` (it carries the deployment's constants)."""
-        if cfg.shield_observe and shield is None:
-            raise ConfigError("shield_observe (True) needs the agent's shield (an ObserveShield); got None.")
+        """``shield`` is required when ``cfg.shield`` (it carries the deployment's constants)."""
+        if cfg.shield and shield is None:
+            raise ConfigError("config shield (True) needs the agent's shield argument (a hadmc.shield.Shield); got None.")
         self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
-        self.shield = shield if cfg.shield_observe else None
+        self.shield = shield if cfg.shield else None
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
         actor = build_actor(cfg, obs_dim, gens.torch)
         critic = TwinCritic(obs_dim, cfg.kappa1 + cfg.x_dim, cfg.hidden)

@@ -94,11 +94,11 @@ class HaDMCConfig:
     n_step: int = 1
     """Learner-side, not the paper's: TD targets over n-step returns (``baselines.common.replay.
     NStepWriter``), which carry a sparse end-of-episode reward back n stages per update. 1: TD3's."""
-    shield_observe: bool = False
+    shield: bool = False
     """Learner-side, not the paper's: at decode time (training and the saved policy) forbid observing
-    p_{i+1} when the drone could not reach any charging point afterwards, and cap the observation
-    time at the largest survivable one (``hadmc.shield``; lossless: only moves into a certain failure
-    are removed). Off by default (the env's mask only)."""
+    p_{i+1} when the drone could not reach a charging point afterwards, cap the observation time at
+    the survivable one, and raise a charging time to the least one after which the drone can move on
+    (``hadmc.shield``; lossless: no successful schedule loses a move). Off by default."""
     random_action_prob: float = 0.0
     """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
     drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
@@ -152,7 +152,7 @@ class HaDMCConfig:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:
             raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
-        for name in ("truncation_as_failure", "mask_idle_rendezvous", "shield_observe"):
+        for name in ("truncation_as_failure", "mask_idle_rendezvous", "shield"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
         p = self.random_action_prob

@@ -22,7 +22,7 @@ from drone_charger_marl.errors import CheckpointError
 from drone_charger_marl.joint import joint_mask
 from hadmc.agent import build_actor, build_decoder, decode_action
 from hadmc.config import HaDMCConfig
-from hadmc.shield import ObserveShield
+from hadmc.shield import Shield
 
 POLICY_KIND = "hadmc-policy"
 TRAINING_ONLY = ("aae.encoder.", "aae.discriminator.")
@@ -37,7 +37,7 @@ def save_policy(
     ranges: TimeMap,
     actor: torch.nn.Module,
     decoder: torch.nn.Module,
-    shield: ObserveShield,
+    shield: Shield,
     info: dict[str, Any],
 ) -> None:
     save_checkpoint(
@@ -72,7 +72,7 @@ class HaDMCPolicy:
             self.actor = build_actor(self.cfg, int(data["obs_dim"]), gen)
             self.decoder = build_decoder(self.cfg, int(data["obs_dim"]), self.ranges.m, gen)
             # files written before the shield existed have no "shield" and the option off
-            self.shield = ObserveShield.from_dict(data["shield"]) if self.cfg.shield_observe else None
+            self.shield = Shield.from_dict(data["shield"]) if self.cfg.shield else None
             self.actor.load_state_dict(data["actor"])
             missing, unexpected = self.decoder.load_state_dict(data["decoder"], strict=False)
             if unexpected or any(not k.startswith(TRAINING_ONLY) for k in missing):

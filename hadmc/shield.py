@@ -1,21 +1,25 @@
-"""A lossless safety shield on the observe action: never observe into a certain failure.
+"""A lossless safety shield: never observe into a certain failure, never charge too little to move on.
 
 The env's mask allows "observe p_{i+1}" whenever the drone can reach p_{i+1} and hover tau_min
 there (SPEC 3). It does not ask whether the drone can go on afterwards, so a learner can fly into
-a dead end that fails at the end of the stage (the paper's Case C). This shield forbids exactly
-those moves. After observing p_{i+1} the drone flies without charging until it reaches a charging
-point (the depot is one); by the triangle inequality the cheapest such continuation flies straight
-to the charging point nearest to p_{i+1}, so
+a dead end that fails at the end of the stage (the paper's Case C), and it can charge 0 time, which
+changes nothing. The shield removes exactly the moves that no successful schedule needs:
 
-    observe p_{i+1} for tau is survivable  <=>  gamma_f (t(x, p) + min_k t(p, c_k)) + gamma_o tau <= e_x.
+- **Observe.** After observing p_{i+1} the drone flies without charging until it reaches a charging
+  point (the depot is one); by the triangle inequality the cheapest such continuation flies straight
+  to the charging point nearest to p_{i+1}, so observing p_{i+1} for tau can be survived iff
+  gamma_f (t(x, p) + min_k t(p, c_k)) + gamma_o tau <= e_x. The shield forbids observing when that
+  fails for tau = tau_min, and caps tau at the largest value that satisfies it.
+- **Charge.** After charging at c_k the drone must either observe p_{i+1} (and survive it, as above;
+  or fly home once all are done) or fly to another charging point; charging at c_k again is the same
+  as charging longer now (the charger is there, the cap on tau~ is the same). So the shield raises
+  tau~ to the least charge that makes one of those moves possible (the env still caps it at a full
+  battery). A schedule that charges less here has to charge again here before it can move.
 
-The shield forbids observing when that fails for tau = tau_min, and caps tau at the largest value
-that satisfies it. No schedule that can still succeed is removed: every successful continuation
-satisfies the inequality. Flying home once all PoIs are done is left to the env's mask.
-
-Read from the observation (``drone_charger_marl.observation``: normalised positions and energy, the
-PoIs' tau_min) and the deployment's physical parameters, which the observation does not carry
-(area size, capacity, the tau scale). A learner option (``HaDMCConfig.shield_observe``), not SPEC's.
+Every successful schedule keeps its moves (a test replays the certified optimum through it).
+Read from the observation (``drone_charger_marl.observation``: normalised positions, energy, the
+PoIs' tau_min, gamma_c) and the deployment's physical constants that the observation does not carry
+(area size, capacity, the tau scale). A learner option (``HaDMCConfig.shield``), not SPEC's.
 """
 
 from __future__ import annotations
@@ -30,13 +34,31 @@ from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, PO
 from drone_charger_marl.params import PhysicalParams
 
 MARGIN = 1e-4
-"""Tolerance in observation time (energy units at gamma_o = 1) against the float32 rounding of the
+"""Tolerance in energy (observation time at gamma_o = 1) against the float32 rounding of the
 observation, whose positions and energy give the spare energy to about 2e-5: observing is forbidden
-only when it misses by more than this, and a capped tau stays this much below the estimated limit."""
+only when it misses by more than this, a capped tau stays this much below the estimated limit, and a
+raised tau~ charges this much more than the estimated need."""
 
 
 @dataclasses.dataclass(frozen=True)
-class ObserveShield:
+class _State:
+    """What the shield reads from one observation, in the deployment's units."""
+
+    n: int
+    done: int
+    here: np.ndarray
+    energy: float
+    target: np.ndarray
+    speed: float
+    gamma_f: float
+    gamma_o: float
+    gamma_c: float
+    cps: np.ndarray
+    tau_min: float
+
+
+@dataclasses.dataclass(frozen=True)
+class Shield:
     """The physical constants the shield needs besides the observation."""
 
     m: int
@@ -49,40 +71,67 @@ class ObserveShield:
     """The observation's tau_min is divided by this (max of tau_max_choices)."""
 
     @classmethod
-    def from_params(cls, m: int, params: PhysicalParams) -> ObserveShield:
+    def from_params(cls, m: int, params: PhysicalParams) -> Shield:
         return cls(m, float(params.area_size), float(params.capacity), float(max(params.tau_max_choices)))
 
     def to_dict(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
 
     @classmethod
-    def from_dict(cls, data: dict[str, Any]) -> ObserveShield:
+    def from_dict(cls, data: dict[str, Any]) -> Shield:
         return cls(int(data["m"]), float(data["area_size"]), float(data["capacity"]), float(data["tau_scale"]))
+
+    def _read(self, obs: np.ndarray) -> _State:
+        m, a = self.m, self.area_size
+        n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
+        done = int(round(float(obs[4]) * n))
+        cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
+        poi = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * min(done, n - 1)
+        return _State(
+            n=n,
+            done=done,
+            here=obs[0:2].astype(np.float64) * a,
+            energy=float(obs[2]) * self.capacity,
+            target=obs[5:7].astype(np.float64) * a,
+            speed=float(obs[7]) * C.DRONE_SPEED,
+            gamma_f=float(obs[8]) * C.GAMMA_F,
+            gamma_o=float(obs[9]) * C.GAMMA_O,
+            gamma_c=float(obs[DRONE_SIZE + 5]) * C.GAMMA_C,
+            cps=obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2].astype(np.float64) * a,
+            tau_min=float(obs[poi + 2]) * self.tau_scale,
+        )
+
+    @staticmethod
+    def _onward_energy(s: _State, start: np.ndarray) -> float:
+        """Least energy at ``start`` that lets the drone observe p_{i+1} and survive (or fly home)."""
+        to_target = np.linalg.norm(s.target - start) / s.speed
+        if s.done >= s.n:
+            return s.gamma_f * to_target
+        then = np.linalg.norm(s.cps - s.target, axis=1).min() / s.speed
+        return s.gamma_f * (to_target + then) + s.gamma_o * s.tau_min
 
     def max_observe_time(self, obs: np.ndarray) -> float:
         """Largest survivable observation time of p_{i+1}, as read from ``obs`` (inf once all are done)."""
-        m = self.m
-        n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
-        done = int(round(float(obs[4]) * n))
-        if done >= n:
+        s = self._read(obs)
+        if s.done >= s.n:
             return float("inf")
-        a = self.area_size
-        speed = float(obs[7]) * C.DRONE_SPEED
-        gamma_f, gamma_o = float(obs[8]) * C.GAMMA_F, float(obs[9]) * C.GAMMA_O
-        here = obs[0:2].astype(np.float64) * a
-        target = obs[5:7].astype(np.float64) * a
-        cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
-        cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2].astype(np.float64) * a
-        flight = (np.linalg.norm(target - here) + np.linalg.norm(cps - target, axis=1).min()) / speed
-        spare = float(obs[2]) * self.capacity - gamma_f * flight
-        if gamma_o == 0.0:  # hovering is free: only the flight has to fit
+        spare = s.energy - (self._onward_energy(s, s.here) - s.gamma_o * s.tau_min)
+        if s.gamma_o == 0.0:  # hovering is free: only the flight has to fit
             return float("inf") if spare >= 0.0 else -float("inf")
-        return spare / gamma_o
+        return spare / s.gamma_o
 
     def tau_min(self, obs: np.ndarray) -> float:
-        n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * self.m) // POI_SIZE
-        done = min(int(round(float(obs[4]) * n)), n - 1)
-        return float(obs[DRONE_SIZE + CHARGER_SIZE + POI_SIZE * done + 2]) * self.tau_scale
+        return self._read(obs).tau_min
+
+    def min_charge_time(self, obs: np.ndarray, k: int) -> float:
+        """Least tau~ at c_k after which the drone can observe on or reach another charging point."""
+        s = self._read(obs)
+        at = s.cps[k]
+        arrival = s.energy - s.gamma_f * np.linalg.norm(at - s.here) / s.speed
+        others = np.delete(s.cps, k, axis=0)
+        hop = s.gamma_f * np.linalg.norm(others - at, axis=1).min() / s.speed if len(others) else np.inf
+        need = min(self._onward_energy(s, at), hop) + MARGIN
+        return max(0.0, (need - arrival) / s.gamma_c)
 
     def refine(self, obs: np.ndarray, mask: np.ndarray | None) -> np.ndarray | None:
         """``mask`` without the observe rows (a_dis >= m) when observing cannot be survived.
@@ -95,8 +144,8 @@ class ObserveShield:
         refined[self.m :] = 0
         return refined if refined.any() else mask
 
-    def cap_time(self, obs: np.ndarray, a_dis: int, time: float) -> float:
-        """An observation time no longer than the survivable one (never below tau_min)."""
+    def clamp_time(self, obs: np.ndarray, a_dis: int, time: float) -> float:
+        """tau capped at the survivable one (never below tau_min); tau~ raised to the least useful."""
         if a_dis < self.m:
-            return time
+            return max(time, self.min_charge_time(obs, a_dis))
         return max(min(time, self.max_observe_time(obs) - MARGIN), self.tau_min(obs))

@@ -30,7 +30,7 @@ from hadmc.agent import HaDMCAgent
 from hadmc.config import HaDMCConfig
 from hadmc.policy import save_policy
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
-from hadmc.shield import ObserveShield
+from hadmc.shield import Shield
 
 RUN_KIND = "hadmc-run"
 
@@ -81,7 +81,7 @@ def train_hadmc(
     env = JointEnv(deployments=train_deps, reward=cfg.reward)
     obs_dim = int(env.observation_space.shape[0])
     ranges = TimeMap.from_params(env.m, train_deps[0].params)
-    shield = ObserveShield.from_params(env.m, train_deps[0].params)
+    shield = Shield.from_params(env.m, train_deps[0].params)
     agent = HaDMCAgent(cfg, obs_dim, ranges, gens, dev, shield)
     replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
     loop_cfg = LoopConfig(

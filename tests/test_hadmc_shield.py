@@ -1,4 +1,4 @@
-"""HaDMC's observe shield (``hadmc.shield``): it removes only moves into a certain failure."""
+"""HaDMC's shield (``hadmc.shield``): it removes only moves that no successful schedule makes."""
 
 from __future__ import annotations
 
@@ -17,14 +17,14 @@ from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, refine_mask
 from hadmc.config import HaDMCConfig
 from hadmc.policy import HaDMCPolicy
-from hadmc.shield import MARGIN, ObserveShield
+from hadmc.shield import MARGIN, Shield
 from hadmc.trainer import train_hadmc
 
 torch.set_num_threads(1)
 
 
-def _shield(env: JointEnv) -> ObserveShield:
-    return ObserveShield.from_params(env.m, env.parallel.deployments[0].params)
+def _shield(env: JointEnv) -> Shield:
+    return Shield.from_params(env.m, env.parallel.deployments[0].params)
 
 
 def test_max_observe_time_is_the_energy_left_after_the_cheapest_way_on() -> None:
@@ -38,12 +38,33 @@ def test_max_observe_time_is_the_energy_left_after_the_cheapest_way_on() -> None
         assert shield.max_observe_time(obs) == pytest.approx(by_hand, abs=1e-4)
         assert shield.tau_min(obs) == pytest.approx(sim.tau_min[sim.done])
         obs, _, _, _, info = env.step((env.m, np.array([4.0], dtype=np.float32)))
-    assert shield.cap_time(obs, 0, 7.5) == 7.5  # charging times are left alone
     assert shield.max_observe_time(obs) < shield.tau_min(obs)  # 4 PoIs on: a dead end ahead
-    assert shield.cap_time(obs, env.m, 8.0) == shield.tau_min(obs)  # never below tau_min
+    assert shield.clamp_time(obs, env.m, 8.0) == shield.tau_min(obs)  # never below tau_min
     obs, info = env.reset(seed=0)
     assert 8.0 < shield.max_observe_time(obs)  # full battery: nothing to cap
-    assert shield.cap_time(obs, env.m, 8.0) == 8.0
+    assert shield.clamp_time(obs, env.m, 8.0) == 8.0
+
+
+def test_charging_is_raised_to_the_least_charge_that_lets_the_drone_move_on() -> None:
+    env = JointEnv(deployments=load_deployments("SA1", "test")[:1])
+    obs, info = env.reset(seed=0)
+    shield, sim = _shield(env), env.sim
+    assert shield.min_charge_time(obs, 0) == 0.0  # full battery at the depot: nothing to add
+    while shield.refine(obs, info["action_mask"])[env.m :].any():  # observe until the shield says charge
+        obs, _, _, _, info = env.step((env.m, np.array([4.0])))
+    t, nxt = sim.t_drone, sim.next_node()
+    for k in np.flatnonzero(info["action_mask"][: env.m]):
+        arrival = sim.energy - C.GAMMA_F * t[sim.pos][k]
+        onward = C.GAMMA_F * (t[k][nxt] + min(t[nxt][j] for j in range(env.m))) + C.GAMMA_O * sim.tau_min[sim.done]
+        hop = C.GAMMA_F * min(t[k][j] for j in range(env.m) if j != k)
+        by_hand = max(0.0, (min(onward, hop) - arrival) / C.GAMMA_C)
+        assert shield.min_charge_time(obs, int(k)) == pytest.approx(by_hand, abs=1e-4)
+        assert shield.clamp_time(obs, int(k), 0.0) == shield.min_charge_time(obs, int(k))
+        assert shield.clamp_time(obs, int(k), 9.0) == max(9.0, shield.min_charge_time(obs, int(k)))
+    k = int(np.flatnonzero(info["action_mask"][: env.m])[0])
+    obs, _, _, _, info = env.step((k, np.array([shield.clamp_time(obs, k, 0.0)])))  # a 0 charge, raised
+    assert sim.energy > 0 and (shield.refine(obs, info["action_mask"])[env.m :].any() or sum(
+        info["action_mask"][j] for j in range(env.m) if j != k) > 0)  # fmt: skip
 
 
 def test_shield_forbids_exactly_the_observations_that_strand_the_drone() -> None:
@@ -81,8 +102,8 @@ def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
             a_dis = env.m * int(a) + int(ck)
             time = tau if a == 1 else tau_c
             assert shield.refine(obs, info["action_mask"])[a_dis] == 1, (d.id, stage)
-            if a == 1 and env.sim.done < env.sim.n:
-                assert shield.cap_time(obs, a_dis, time) == pytest.approx(time, abs=2 * MARGIN)
+            if a == 0 or env.sim.done < env.sim.n:  # tau is not capped, tau~ not raised
+                assert shield.clamp_time(obs, a_dis, time) == pytest.approx(time, abs=2 * MARGIN), (d.id, stage)
             obs, _, term, trunc, info = env.step((a_dis, np.array([time], dtype=np.float64)))
         assert term and info["metrics"]["success"]
 
@@ -93,7 +114,7 @@ def test_random_play_under_the_shield_never_fails(scenario: str) -> None:
     env = JointEnv(deployments=deployments)
     shield = _shield(env)
     ranges = TimeMap.from_params(env.m, deployments[0].params)
-    cfg = HaDMCConfig(mask_idle_rendezvous=True, shield_observe=True)
+    cfg = HaDMCConfig(mask_idle_rendezvous=True, shield=True)
     rng = np.random.default_rng(0)
     outcomes = {"failed": 0, "success": 0, "truncated": 0}
     for d in deployments:
@@ -103,7 +124,7 @@ def test_random_play_under_the_shield_never_fails(scenario: str) -> None:
             allowed = np.flatnonzero(mask)
             observe = allowed[allowed >= env.m]
             a_dis = int(rng.choice(observe if observe.size and rng.random() < 0.8 else allowed))
-            time = shield.cap_time(obs, a_dis, ranges.to_time(a_dis, rng.uniform(-1.0, 1.0)))
+            time = shield.clamp_time(obs, a_dis, ranges.to_time(a_dis, rng.uniform(-1.0, 1.0)))
             obs, _, term, trunc, info = env.step((a_dis, np.array([time])))
             if term or trunc:
                 outcomes["failed" if env.sim.failed else ("success" if term else "truncated")] += 1
@@ -112,13 +133,13 @@ def test_random_play_under_the_shield_never_fails(scenario: str) -> None:
     assert outcomes["success"] >= 15, outcomes
 
 
-def test_shield_observe_is_off_by_default_and_validated() -> None:
-    assert HaDMCConfig().shield_observe is False
-    with pytest.raises(ConfigError, match="shield_observe"):
-        HaDMCConfig(shield_observe=1)
+def test_shield_is_off_by_default_and_validated() -> None:
+    assert HaDMCConfig().shield is False
+    with pytest.raises(ConfigError, match="shield"):
+        HaDMCConfig(shield=1)
     ranges = TimeMap(4, (4.0, 8.0), (0.0, 10.0))
-    cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), shield_observe=True)
-    with pytest.raises(ConfigError, match="shield_observe"):
+    cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), shield=True)
+    with pytest.raises(ConfigError, match="shield"):
         HaDMCAgent(cfg, 78, ranges, make_generators(0), torch.device("cpu"))
 
 
@@ -127,9 +148,9 @@ def test_a_shielded_policy_file_carries_its_shield(tmp_path) -> None:
         pretrain_buffer_size=300, pretrain_steps=5, pretrain_batch_size=64, batch_size=32, total_steps=120,
         eval_every=120, checkpoint_every=120, eval_deployments=2, hidden=(16, 16), decoder_hidden=(16, 16),
     )  # fmt: skip
-    result = train_hadmc("SA1", HaDMCConfig(shield_observe=True, **tiny), 0, tmp_path, device="cpu", progress=False)
+    result = train_hadmc("SA1", HaDMCConfig(shield=True, **tiny), 0, tmp_path, device="cpu", progress=False)
     policy = HaDMCPolicy(result.policy_path, "SA1")
-    assert policy.shield == ObserveShield.from_params(4, load_deployments("SA1", "train")[0].params)
+    assert policy.shield == Shield.from_params(4, load_deployments("SA1", "train")[0].params)
     data = torch.load(result.policy_path, weights_only=True)
     del data["shield"]
     broken = tmp_path / "no_shield.pt"
