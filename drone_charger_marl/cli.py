@@ -4,8 +4,10 @@
 from __future__ import annotations
 
 import argparse
+import json
 import sys
 from collections.abc import Callable
+from typing import Any
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import DroneChargerError
@@ -181,6 +183,25 @@ def add_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda")
     p.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="FIELD=VALUE",
+        type=config_override,
+        help="override a field of the competitor's config (a JSON value: --set shield=true --set n_step=10)",
+    )
+
+
+def config_override(text: str) -> tuple[str, Any]:
+    """``FIELD=VALUE`` -> (field, value); the value is read as JSON, else kept as a string."""
+    field, sep, value = text.partition("=")
+    if not sep or not field.strip():
+        raise argparse.ArgumentTypeError(f"--set ({text!r}) must look like FIELD=VALUE, e.g. n_step=10.")
+    try:
+        return field.strip(), json.loads(value)
+    except json.JSONDecodeError:
+        return field.strip(), value
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -190,15 +211,22 @@ def cmd_train(args: argparse.Namespace) -> int:
     comp = get_competitor(args.name)
     if comp.train is None:
         raise ConfigError(f"competitor {comp.name!r} ({comp.kind}) is not trainable; train a learned one.")
-    path = comp.train(
-        args.scenario,
-        get_budget(args.budget),
-        args.seed,
-        args.out,
-        device=args.device,
-        resume=args.resume,
-        progress=not args.no_progress,
-    )
+    overrides = dict(args.set)
+    try:
+        path = comp.train(
+            args.scenario,
+            get_budget(args.budget),
+            args.seed,
+            args.out,
+            device=args.device,
+            resume=args.resume,
+            progress=not args.no_progress,
+            **overrides,
+        )
+    except TypeError as e:  # a dataclass config refuses an unknown field this way
+        if overrides and "unexpected keyword argument" in str(e):
+            raise ConfigError(f"--set {sorted(overrides)}: {comp.name} has no such config field ({e}).") from e
+        raise
     print(f"{comp.name} {args.scenario} seed {args.seed}: wrote {path}")
     return 0
 

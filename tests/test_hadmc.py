@@ -305,6 +305,23 @@ def test_cli_train_rejects_an_untrainable_competitor(tmp_path, capsys) -> None:
     assert "not trainable" in capsys.readouterr().err
 
 
+def test_cli_train_set_overrides_config_fields_and_names_unknown_ones(tmp_path, capsys) -> None:
+    import json
+
+    out = tmp_path / "run"
+    argv = ["train", "HaDMC", "--scenario", "SA1", "--budget", "smoke", "--out", str(out), "--no-progress"]
+    assert cli.main([*argv, "--set", "shield=true", "--set", "n_step=3", "--set", "reward=sparse"]) == 0
+    cfg = json.loads((out / "config.json").read_text())["config"]
+    assert (cfg["shield"], cfg["n_step"], cfg["reward"]) == (True, 3, "sparse")
+    assert HaDMCPolicy(out / "policy.pt", "SA1").shield is not None
+    other = tmp_path / "other"
+    assert cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "bogus=1"]) == 2
+    assert "bogus" in capsys.readouterr().err and not other.exists()  # nothing written
+    with pytest.raises(SystemExit):
+        cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "n_step"])
+    assert "FIELD=VALUE" in capsys.readouterr().err
+
+
 def test_frequency_variance() -> None:
     assert frequency_variance(np.array([0, 1, 2, 3]), 4) == 0.0
     assert frequency_variance(np.array([0, 0, 0, 0]), 2) == pytest.approx(0.25)
