@@ -13,9 +13,9 @@ algorithm as the trainer's fused kernel; the runs in docs/hadmc.md used this scr
         --checkpoint runs/frozen/SA1/seed0/policy.pt --out runs/frozen/SA1/seed0/submission.json
     python experiments/frozen_table.py --summary runs/frozen runs/reproduce/HaDMC/cpu
 
-``--summary`` prints, per folder and scenario, the test objective / optimum over the seeds found
-(``<folder>/<scenario>/seed<K>/submission.json``, each verified by replay) with the leaderboard's
-95% bootstrap CI over seeds and deployments, and the successes per seed.
+``--summary`` is ``experiments/summary.py``: per folder and scenario, the test objective / optimum
+over the seeds found (``<folder>/<scenario>/seed<K>/submission.json``, each verified by replay) with
+the leaderboard's 95% bootstrap CI over seeds and deployments, and the successes per seed.
 """
 
 from __future__ import annotations
@@ -23,15 +23,15 @@ from __future__ import annotations
 import argparse
 import pathlib
 
-import numpy as np
 import torch
 
 import hadmc.pretrain as pretrain
-from drone_charger_marl.optima import optimal_objective
 from leaderboard.competitors import Budget, get_competitor
-from leaderboard.scores import stratified_bootstrap
-from leaderboard.submission import read_submission
-from leaderboard.verify import verify_submission
+
+try:  # run as a script from the repository root, or imported as experiments.frozen_table
+    from summary import summarise  # type: ignore[import-not-found]
+except ImportError:
+    from experiments.summary import summarise
 
 
 def _freeze_table() -> None:
@@ -46,23 +46,6 @@ def _freeze_table() -> None:
         decoder.table.weight.requires_grad_(False)
 
     pretrain.DecoderTrainer.__init__ = init  # type: ignore[method-assign]
-
-
-def summarise(folder: pathlib.Path) -> None:
-    """Fraction of the optimum per scenario over the seeds stored under ``folder``."""
-    for scenario_dir in sorted(p for p in folder.iterdir() if (p / "seed0").is_dir()):
-        rows, successes = [], []
-        for path in sorted(scenario_dir.glob("seed*/submission.json")):
-            episodes = verify_submission(read_submission(path)).episodes
-            rows.append([e.metrics["objective"] / optimal_objective(e.deployment_id) for e in episodes])
-            successes.append(sum(bool(e.metrics["success"]) for e in episodes))
-        if not rows:
-            continue
-        mean, _ = stratified_bootstrap({scenario_dir.name: np.array(rows)})
-        print(
-            f"{folder} {scenario_dir.name}: {mean.point:.3f} [{mean.low:.3f}, {mean.high:.3f}] "
-            f"over {len(rows)} seeds, successes per seed {successes}"
-        )
 
 
 def main() -> None:
