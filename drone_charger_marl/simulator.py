@@ -253,7 +253,14 @@ class Simulator:
     def _fail(self, why: str, tau: float, charge_time: float) -> StageResult:
         self.failed = True
         self.failure = why
-        reward = stage_reward(
+        return StageResult(self.failure_reward(), "fail", tau, charge_time, True, False, why)
+
+    def failure_reward(self) -> float:
+        """The reward a failure would get now (SPEC 5, Case C; 0 with the sparse reward).
+
+        Learners that store a truncation as a failure read it here.
+        """
+        return stage_reward(
             self.reward_cfg,
             "fail",
             done=self.done,
@@ -264,7 +271,6 @@ class Simulator:
             capacity=self.capacity,
             utility_sum_nu=self.sum_nu,
         )
-        return StageResult(reward, "fail", tau, charge_time, True, False, why)
 
     # ----------------------------------------------------------------------------- metrics
     @property

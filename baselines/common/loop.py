@@ -24,7 +24,6 @@ from baselines.common.seeding import Generators, numpy_state, set_numpy_state
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
-from drone_charger_marl.reward import stage_reward
 
 
 def truncation_penalty(env: JointEnv) -> float:
@@ -33,20 +32,7 @@ def truncation_penalty(env: JointEnv) -> float:
 
     Used only by learners that treat a time-limit truncation as a failure in their targets.
     """
-    sim = env.sim
-    return float(
-        stage_reward(
-            sim.reward_cfg,
-            "fail",
-            done=sim.done,
-            n=env.n,
-            utility=sim.utility,
-            clock=sim.t_d,
-            energy_start=sim.energy,
-            capacity=sim.capacity,
-            utility_sum_nu=sim.sum_nu,
-        )
-    )
+    return float(env.sim.failure_reward())
 
 
 class OffPolicyAgent(Protocol):
