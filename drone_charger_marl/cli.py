@@ -225,7 +225,9 @@ def cmd_train(args: argparse.Namespace) -> int:
         )
     except TypeError as e:  # a dataclass config refuses an unknown field this way
         if overrides and "unexpected keyword argument" in str(e):
-            raise ConfigError(f"--set {sorted(overrides)}: {comp.name} has no such config field ({e}).") from e
+            raise ConfigError(
+                f"--set {sorted(overrides)}: {comp.name} has no such config field ({e})."
+            ) from e
         raise
     print(f"{comp.name} {args.scenario} seed {args.seed}: wrote {path}")
     return 0

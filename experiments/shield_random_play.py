@@ -45,7 +45,9 @@ def play(scenario: str, shielded: bool, episodes: int, seed: int) -> collections
             obs, _, term, trunc, info = env.step((a_dis, np.array([time])))
             if term or trunc:
                 sim = env.sim
-                outcomes["success" if sim.success else (f"failed ({sim.failure})" if sim.failed else "truncated")] += 1
+                outcomes[
+                    "success" if sim.success else (f"failed ({sim.failure})" if sim.failed else "truncated")
+                ] += 1
                 break
     return outcomes
 

@@ -81,7 +81,9 @@ class HaDMCAgent:
     ) -> None:
         """``shield`` is required when ``cfg.shield`` (it carries the deployment's constants)."""
         if cfg.shield and shield is None:
-            raise ConfigError("config shield (True) needs the agent's shield argument (a hadmc.shield.Shield); got None.")
+            raise ConfigError(
+                "config shield (True) needs the agent's shield argument (a hadmc.shield.Shield); got None."
+            )
         self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
         self.shield = shield if cfg.shield else None
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)

@@ -77,9 +77,10 @@ class HaDMCConfig:
     """Training reward of the env (``paper``: SPEC 5's four cases; ``sparse``)."""
     truncation_as_failure: bool = False
     """Learner-side, not the paper's: a time-limit truncation enters the TD3 targets as a failure
-    (the env's own Case C penalty xi3 (n - sum nu) is added to the last stage's reward and that
-    transition does not bootstrap). The env's reward and metrics are unchanged. Off by default (the
-    paper's learner); docs/hadmc.md, "Learner options", has the measurements."""
+    (the env's own failure reward, xi3 (n - sum nu) with the paper's reward and 0 with the sparse
+    one, is added to the last stage's reward and that transition does not bootstrap). The env's
+    reward and metrics are unchanged. Off by default (the paper's learner); docs/hadmc.md, "Learner
+    options", has the measurements."""
     mask_idle_rendezvous: bool = False
     """Learner-side, not the paper's: at decode time (training and the saved policy) also forbid
     charging at the charging point where the drone already is, which only repeats the charge just

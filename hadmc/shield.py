@@ -79,7 +79,9 @@ class Shield:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Shield:
-        return cls(int(data["m"]), float(data["area_size"]), float(data["capacity"]), float(data["tau_scale"]))
+        return cls(
+            int(data["m"]), float(data["area_size"]), float(data["capacity"]), float(data["tau_scale"])
+        )
 
     def _read(self, obs: np.ndarray) -> _State:
         m, a = self.m, self.area_size

@@ -461,7 +461,16 @@ def test_reward_scale_multiplies_what_is_stored_and_sparse_truncation_costs_noth
         cfg = LoopConfig(limit, 10_000, 10_000, 10_000, truncation_as_failure=True, reward_scale=scale)
         logger = RunLogger(tmp_path / str(scale))
         loop = OffPolicyLoop(
-            env, _Staller(), replay, cfg, make_generators(0), logger, deps[:1], lambda s: None, lambda s: None, 0
+            env,
+            _Staller(),
+            replay,
+            cfg,
+            make_generators(0),
+            logger,
+            deps[:1],
+            lambda s: None,
+            lambda s: None,
+            0,
         )
         loop.run(progress=False)
         logger.close()

@@ -45,7 +45,13 @@ def test_n_step_writer_folds_rewards_and_discounts_so_one_step_td_reads_n_step_t
         last = t == len(rewards) - 1
         writer.add(np.array([t]), np.array([t]), r, np.array([t + 1]), last, last)
     assert len(replay) == 5 and not writer.pending
-    expected_return = [1 + 0.9 * 2 + 0.81 * 3, 2 + 0.9 * 3 + 0.81 * 4, 3 + 0.9 * 4 + 0.81 * 5, 4 + 0.9 * 5, 5.0]
+    expected_return = [
+        1 + 0.9 * 2 + 0.81 * 3,
+        2 + 0.9 * 3 + 0.81 * 4,
+        3 + 0.9 * 4 + 0.81 * 5,
+        4 + 0.9 * 5,
+        5.0,
+    ]
     assert np.allclose(replay.reward[:5, 0], expected_return)
     assert replay.next_obs[:5, 0].tolist() == [3, 4, 5, 5, 5]
     # gamma (1 - d) is gamma^3 for full windows, and 0 once the window reaches the termination

@@ -55,7 +55,9 @@ def test_charging_is_raised_to_the_least_charge_that_lets_the_drone_move_on() ->
     t, nxt = sim.t_drone, sim.next_node()
     for k in np.flatnonzero(info["action_mask"][: env.m]):
         arrival = sim.energy - C.GAMMA_F * t[sim.pos][k]
-        onward = C.GAMMA_F * (t[k][nxt] + min(t[nxt][j] for j in range(env.m))) + C.GAMMA_O * sim.tau_min[sim.done]
+        onward = (
+            C.GAMMA_F * (t[k][nxt] + min(t[nxt][j] for j in range(env.m))) + C.GAMMA_O * sim.tau_min[sim.done]
+        )
         hop = C.GAMMA_F * min(t[k][j] for j in range(env.m) if j != k)
         by_hand = max(0.0, (min(onward, hop) - arrival) / C.GAMMA_C)
         assert shield.min_charge_time(obs, int(k)) == pytest.approx(by_hand, abs=1e-4)
@@ -103,7 +105,10 @@ def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
             time = tau if a == 1 else tau_c
             assert shield.refine(obs, info["action_mask"])[a_dis] == 1, (d.id, stage)
             if a == 0 or env.sim.done < env.sim.n:  # tau is not capped, tau~ not raised
-                assert shield.clamp_time(obs, a_dis, time) == pytest.approx(time, abs=2 * MARGIN), (d.id, stage)
+                assert shield.clamp_time(obs, a_dis, time) == pytest.approx(time, abs=2 * MARGIN), (
+                    d.id,
+                    stage,
+                )
             obs, _, term, trunc, info = env.step((a_dis, np.array([time], dtype=np.float64)))
         assert term and info["metrics"]["success"]
 

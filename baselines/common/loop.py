@@ -67,26 +67,26 @@ class LoopConfig:
     """Write loss and speed scalars every this many steps."""
     truncation_as_failure: bool = False
     """Learner-side only: store a time-limit truncation in the replay buffer as a failure, i.e. with
-    the env's Case C penalty xi3 (n - sum nu) added to the stage reward and done = 1 (no bootstrap).
+    the env's own failure reward added to the stage reward (``truncation_penalty``: xi3 (n - sum nu)
+    with the paper's reward, 0 with the sparse one) and done = 1 (no bootstrap).
     The env's reward, the logged returns and every metric stay as the env reports them."""
     reward_scale: float = 1.0
     """Learner-side only: the replay buffer stores the reward (with any truncation penalty) times
     this, so that a reward of tiny magnitude (the sparse u(E)/t(E), about 1e-3) gives the critic
     targets of order 1. The logged returns stay as the env reports them."""
-
     progress_reward: float = 0.0
     """Learner-side only: the replay buffer's reward also gets this times the fraction of the PoIs
     observed in the stage, added after ``reward_scale`` (so a whole episode adds at most this much);
     a dense signal for progress where the env's reward is sparse. 0: none."""
-
     n_step: int = 1
     """Learner-side only: store n-step transitions (``replay.NStepWriter``); 1 is one-step TD."""
     gamma: float = 1.0
     """The learner's discount, which n-step returns need (unused when ``n_step`` is 1)."""
 
     def __post_init__(self) -> None:
-        if not 0.0 < self.gamma <= 1.0:
-            raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
+        g = self.gamma
+        if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 < g <= 1.0:
+            raise ConfigError(f"gamma ({g!r}) must be a number in (0, 1].")
         if not isinstance(self.truncation_as_failure, bool):
             raise ConfigError(f"truncation_as_failure ({self.truncation_as_failure!r}) must be a bool.")
         scale = self.reward_scale
@@ -152,7 +152,9 @@ class OffPolicyLoop:
         self.eval_deployments = list(eval_deployments)
         self.save_checkpoint_hook, self.on_new_best = save_checkpoint, on_new_best
         self.seed = seed
-        self.writer = NStepWriter(replay, cfg.n_step, cfg.gamma)  # empty between episodes, when checkpoints fall
+        self.writer = NStepWriter(
+            replay, cfg.n_step, cfg.gamma
+        )  # empty between episodes, when checkpoints fall
         self.state = LoopState(next_eval=cfg.eval_every, next_checkpoint=cfg.checkpoint_every)
         self._env_rng_state: str | None = None
 
@@ -195,7 +197,9 @@ class OffPolicyLoop:
                 learned = cfg.reward_scale * (reward + truncation_penalty(self.env)) + progress
                 self.writer.add(obs, stored, learned, next_obs, True, True)
             else:
-                self.writer.add(obs, stored, cfg.reward_scale * reward + progress, next_obs, term, term or trunc)
+                self.writer.add(
+                    obs, stored, cfg.reward_scale * reward + progress, next_obs, term, term or trunc
+                )
             obs = next_obs
             st.steps += 1
             ep_return += reward
