@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from baselines.common.loop import check_learned_reward
 from drone_charger_marl.errors import ConfigError
 
 VARIANTS = ("full", "no_aae", "no_ml")
@@ -159,12 +160,7 @@ class HaDMCConfig:
         p = self.random_action_prob
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
             raise ConfigError(f"random_action_prob ({self.random_action_prob!r}) must be in [0, 1].")
-        r = self.reward_scale
-        if isinstance(r, bool) or not isinstance(r, (int, float)) or not 0.0 < r < float("inf"):
-            raise ConfigError(f"reward_scale ({self.reward_scale!r}) must be a finite number > 0.")
-        b = self.progress_reward
-        if isinstance(b, bool) or not isinstance(b, (int, float)) or not 0.0 <= b < float("inf"):
-            raise ConfigError(f"progress_reward ({self.progress_reward!r}) must be a finite number >= 0.")
+        check_learned_reward(self.reward_scale, self.progress_reward)
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

@@ -112,22 +112,16 @@ class Shield:
         then = np.linalg.norm(s.cps - s.target, axis=1).min() / s.speed
         return s.gamma_f * (to_target + then) + s.gamma_o * s.tau_min
 
-    def max_observe_time(self, obs: np.ndarray) -> float:
-        """Largest survivable observation time of p_{i+1}, as read from ``obs`` (inf once all are done)."""
-        s = self._read(obs)
+    @staticmethod
+    def _max_observe_time(s: _State) -> float:
         if s.done >= s.n:
             return float("inf")
-        spare = s.energy - (self._onward_energy(s, s.here) - s.gamma_o * s.tau_min)
+        spare = s.energy - (Shield._onward_energy(s, s.here) - s.gamma_o * s.tau_min)
         if s.gamma_o == 0.0:  # hovering is free: only the flight has to fit
             return float("inf") if spare >= 0.0 else -float("inf")
         return spare / s.gamma_o
 
-    def tau_min(self, obs: np.ndarray) -> float:
-        return self._read(obs).tau_min
-
-    def min_charge_time(self, obs: np.ndarray, k: int) -> float:
-        """Least tau~ at c_k after which the drone can observe on or reach another charging point."""
-        s = self._read(obs)
+    def _min_charge_time(self, s: _State, k: int) -> float:
         at = s.cps[k]
         arrival = s.energy - s.gamma_f * np.linalg.norm(at - s.here) / s.speed
         others = np.delete(s.cps, k, axis=0)
@@ -135,12 +129,26 @@ class Shield:
         need = min(self._onward_energy(s, at), hop) + MARGIN
         return max(0.0, (need - arrival) / s.gamma_c)
 
+    def max_observe_time(self, obs: np.ndarray) -> float:
+        """Largest survivable observation time of p_{i+1}, as read from ``obs`` (inf once all are done)."""
+        return self._max_observe_time(self._read(obs))
+
+    def tau_min(self, obs: np.ndarray) -> float:
+        return self._read(obs).tau_min
+
+    def min_charge_time(self, obs: np.ndarray, k: int) -> float:
+        """Least tau~ at c_k after which the drone can observe on or reach another charging point."""
+        return self._min_charge_time(self._read(obs), k)
+
     def refine(self, obs: np.ndarray, mask: np.ndarray | None) -> np.ndarray | None:
         """``mask`` without the observe rows (a_dis >= m) when observing cannot be survived.
 
         If that would leave nothing allowed, ``mask`` is returned unchanged (the env then decides).
         """
-        if mask is None or self.max_observe_time(obs) + MARGIN >= self.tau_min(obs):
+        if mask is None:
+            return mask
+        s = self._read(obs)
+        if self._max_observe_time(s) + MARGIN >= s.tau_min:
             return mask
         refined = np.array(mask, copy=True)
         refined[self.m :] = 0
@@ -148,6 +156,7 @@ class Shield:
 
     def clamp_time(self, obs: np.ndarray, a_dis: int, time: float) -> float:
         """tau capped at the survivable one (never below tau_min); tau~ raised to the least useful."""
+        s = self._read(obs)
         if a_dis < self.m:
-            return max(time, self.min_charge_time(obs, a_dis))
-        return max(min(time, self.max_observe_time(obs) - MARGIN), self.tau_min(obs))
+            return max(time, self._min_charge_time(s, a_dis))
+        return max(min(time, self._max_observe_time(s) - MARGIN), s.tau_min)

@@ -10,6 +10,7 @@ RNG and the counters below. A resumed run therefore repeats the uninterrupted on
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 from collections.abc import Callable, Sequence
 from typing import Any, Protocol
@@ -33,6 +34,17 @@ def truncation_penalty(env: JointEnv) -> float:
     Used only by learners that treat a time-limit truncation as a failure in their targets.
     """
     return float(env.sim.failure_reward())
+
+
+def check_learned_reward(reward_scale: Any, progress_reward: Any) -> None:
+    """Range checks of the learner-side reward options, shared by every config that carries them."""
+    for name, value, positive in (
+        ("reward_scale", reward_scale, True),
+        ("progress_reward", progress_reward, False),
+    ):
+        finite = not isinstance(value, bool) and isinstance(value, (int, float)) and math.isfinite(value)
+        if not finite or value < 0 or (positive and value == 0):
+            raise ConfigError(f"{name} ({value!r}) must be a finite number {'> 0' if positive else '>= 0'}.")
 
 
 class OffPolicyAgent(Protocol):
@@ -89,12 +101,7 @@ class LoopConfig:
             raise ConfigError(f"gamma ({g!r}) must be a number in (0, 1].")
         if not isinstance(self.truncation_as_failure, bool):
             raise ConfigError(f"truncation_as_failure ({self.truncation_as_failure!r}) must be a bool.")
-        scale = self.reward_scale
-        if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not 0.0 < scale < float("inf"):
-            raise ConfigError(f"reward_scale ({scale!r}) must be a finite number > 0.")
-        bonus = self.progress_reward
-        if isinstance(bonus, bool) or not isinstance(bonus, (int, float)) or not 0.0 <= bonus < float("inf"):
-            raise ConfigError(f"progress_reward ({bonus!r}) must be a finite number >= 0.")
+        check_learned_reward(self.reward_scale, self.progress_reward)
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
             if field.name in ("truncation_as_failure", "reward_scale", "progress_reward", "gamma"):
@@ -152,9 +159,8 @@ class OffPolicyLoop:
         self.eval_deployments = list(eval_deployments)
         self.save_checkpoint_hook, self.on_new_best = save_checkpoint, on_new_best
         self.seed = seed
-        self.writer = NStepWriter(
-            replay, cfg.n_step, cfg.gamma
-        )  # empty between episodes, when checkpoints fall
+        # pending stages are flushed at every episode end, so it is empty when a checkpoint is written
+        self.writer = NStepWriter(replay, cfg.n_step, cfg.gamma)
         self.state = LoopState(next_eval=cfg.eval_every, next_checkpoint=cfg.checkpoint_every)
         self._env_rng_state: str | None = None
 
