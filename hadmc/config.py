@@ -93,6 +93,10 @@ class HaDMCConfig:
     """Learner-side, not the paper's: the replay buffer's reward also gets this times the fraction of
     the PoIs observed in the stage, after ``reward_scale`` (at most this much per episode; a dense
     progress signal for the sparse reward). 0: none."""
+    potential_shaping: bool = False
+    """Learner-side, not the paper's: add gamma Phi(s') - Phi(s) to the stored reward, Phi = u / t of
+    the schedule so far and 0 at a terminal state (``baselines.common.loop.LoopConfig.
+    potential_shaping``; potential-based, so the optimal policy is unchanged). Off by default."""
     n_step: int = 1
     """Learner-side, not the paper's: TD targets over n-step returns (``baselines.common.replay.
     NStepWriter``), which carry a sparse end-of-episode reward back n stages per update. 1: TD3's."""
@@ -154,7 +158,7 @@ class HaDMCConfig:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:
             raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
-        for name in ("truncation_as_failure", "mask_idle_rendezvous", "shield"):
+        for name in ("truncation_as_failure", "potential_shaping", "mask_idle_rendezvous", "shield"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
         p = self.random_action_prob

@@ -93,6 +93,7 @@ def train_hadmc(
         truncation_as_failure=cfg.truncation_as_failure,
         reward_scale=cfg.reward_scale,
         progress_reward=cfg.progress_reward,
+        potential_shaping=cfg.potential_shaping,
         n_step=cfg.n_step,
         gamma=cfg.gamma,
     )

@@ -14,9 +14,11 @@ from baselines.common.loop import LoopConfig, OffPolicyLoop
 from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
+from baselines.grd import grd_decision
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, build_decoder
 from hadmc.competitor import make_policy
@@ -448,6 +450,62 @@ def test_progress_reward_adds_its_share_for_every_observed_poi(tmp_path) -> None
         HaDMCConfig(progress_reward=-1.0)
     with pytest.raises(ConfigError, match="progress_reward"):
         LoopConfig(10, 1, 1, 1, progress_reward=float("nan"))
+
+
+class _Greedy(_Staller):
+    """GRD's moves on the loop's own env (it reads the env's state), as joint actions."""
+
+    def __init__(self, env: JointEnv) -> None:
+        self.env = env
+
+    def explore(self, obs, mask):
+        sim = self.env.sim
+        a, ck, full = grd_decision(sim)
+        if a == 1:
+            t = sim.tau_max[sim.done] if sim.done < sim.n else 0.0
+        else:
+            t = (sim.capacity - max(sim.energy - sim.gamma_f * sim.t_drone[sim.pos][ck], 0.0)) / sim.gamma_c
+        return (sim.m * a + ck, np.array([t if full or a == 1 else 0.0], dtype=np.float32)), np.zeros(
+            2, np.float32
+        )
+
+
+@pytest.mark.parametrize("gamma", [1.0, 0.9])
+def test_potential_shaping_pays_the_change_of_the_objective_so_far(tmp_path, gamma: float) -> None:
+    deps = load_deployments("SA1", "train")[:1]
+    env = JointEnv(deployments=deps, reward="sparse")
+    # the potentials u/t after each GRD stage, from a simulator of its own
+    sim, phis = Simulator(deps[0]), [0.0]
+    while not sim.finished:
+        a, ck, full = grd_decision(sim)
+        t = sim.tau_max[sim.done] if a == 1 and sim.done < sim.n else 0.0
+        if a == 0 and full:
+            t = (sim.capacity - max(sim.energy - sim.gamma_f * sim.t_drone[sim.pos][ck], 0.0)) / sim.gamma_c
+        sim.step(a, t, ck, t)
+        phis.append(sim.utility / sim.t_d)
+    objective = phis[-1]  # u(E) / t(E), what the sparse reward pays at the end
+    assert sim.success and objective > 0 and len(phis) > 5
+    replay = ReplayBuffer(200, 78, 2)
+    cfg = LoopConfig(
+        len(phis) - 1, 10_000, 10_000, 10_000, potential_shaping=True, gamma=gamma, reward_scale=10.0
+    )
+    logger = RunLogger(tmp_path)
+    OffPolicyLoop(
+        env, _Greedy(env), replay, cfg, make_generators(0), logger, deps, lambda s: None, lambda s: None, 0
+    ).run(progress=False)
+    logger.close()
+    k = len(replay)
+    assert k == len(phis) - 1 and replay.done[k - 1, 0] == 1.0
+    after = np.array(phis[1:-1] + [0.0])  # Phi = 0 at the terminal state
+    expected = 10.0 * (gamma * after - np.array(phis[:-1]) + np.eye(k)[k - 1] * objective)
+    assert np.allclose(replay.reward[:k, 0], expected, rtol=1e-5, atol=1e-9)
+    if gamma == 1.0:  # undiscounted, the shaped rewards telescope to the objective
+        assert replay.reward[:k, 0].sum() == pytest.approx(10.0 * objective, rel=1e-5)
+    assert HaDMCConfig().potential_shaping is False
+    with pytest.raises(ConfigError, match="potential_shaping"):
+        HaDMCConfig(potential_shaping=1)
+    with pytest.raises(ConfigError, match="potential_shaping"):
+        LoopConfig(10, 1, 1, 1, potential_shaping="yes")
 
 
 @pytest.mark.parametrize("reward", ["paper", "sparse"])

@@ -36,6 +36,13 @@ def truncation_penalty(env: JointEnv) -> float:
     return float(env.sim.failure_reward())
 
 
+def objective_potential(env: JointEnv) -> float:
+    """Phi(s) = u / t of the schedule so far (SPEC 4's objective of the partial schedule; 0 before
+    the clock moves): the potential of ``LoopConfig.potential_shaping``."""
+    sim = env.sim
+    return sim.utility / sim.t_d if sim.t_d > 0.0 else 0.0
+
+
 def check_learned_reward(reward_scale: Any, progress_reward: Any) -> None:
     """Range checks of the learner-side reward options, shared by every config that carries them."""
     for name, value, positive in (
@@ -90,6 +97,13 @@ class LoopConfig:
     """Learner-side only: the replay buffer's reward also gets this times the fraction of the PoIs
     observed in the stage, added after ``reward_scale`` (so a whole episode adds at most this much);
     a dense signal for progress where the env's reward is sparse. 0: none."""
+    potential_shaping: bool = False
+    """Learner-side only: add gamma Phi(s') - Phi(s) to the stored reward (before ``reward_scale``),
+    Phi = u / t of the schedule so far (``objective_potential``) and Phi = 0 at a terminal state
+    (also at a truncation stored as a failure). Potential-based shaping (Ng, Harada and Russell,
+    1999) leaves the optimal policy of the discounted task unchanged; with the sparse reward every
+    stage then says at once how it moved the objective (waiting and detours cost, observing pays).
+    Needs ``gamma`` to be the learner's discount."""
     n_step: int = 1
     """Learner-side only: store n-step transitions (``replay.NStepWriter``); 1 is one-step TD."""
     gamma: float = 1.0
@@ -99,12 +113,19 @@ class LoopConfig:
         g = self.gamma
         if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 < g <= 1.0:
             raise ConfigError(f"gamma ({g!r}) must be a number in (0, 1].")
-        if not isinstance(self.truncation_as_failure, bool):
-            raise ConfigError(f"truncation_as_failure ({self.truncation_as_failure!r}) must be a bool.")
+        for name in ("truncation_as_failure", "potential_shaping"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
         check_learned_reward(self.reward_scale, self.progress_reward)
         for field in dataclasses.fields(self):
             value = getattr(self, field.name)
-            if field.name in ("truncation_as_failure", "reward_scale", "progress_reward", "gamma"):
+            if field.name in (
+                "truncation_as_failure",
+                "potential_shaping",
+                "reward_scale",
+                "progress_reward",
+                "gamma",
+            ):
                 continue
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ConfigError(f"{field.name} ({value!r}) must be a positive integer.")
@@ -197,15 +218,19 @@ class OffPolicyLoop:
         while st.steps < cfg.total_steps:
             env_action, stored = self.agent.explore(obs, info["action_mask"])
             done_before = self.env.sim.done
+            phi_before = objective_potential(self.env) if cfg.potential_shaping else 0.0
             next_obs, reward, term, trunc, info = self.env.step(env_action)
             progress = cfg.progress_reward * (self.env.sim.done - done_before) / self.env.n
-            if trunc and not term and cfg.truncation_as_failure:
-                learned = cfg.reward_scale * (reward + truncation_penalty(self.env)) + progress
+            as_failure = trunc and not term and cfg.truncation_as_failure
+            learned = reward + (truncation_penalty(self.env) if as_failure else 0.0)
+            if cfg.potential_shaping:
+                terminal = term or as_failure
+                learned += (0.0 if terminal else cfg.gamma * objective_potential(self.env)) - phi_before
+            learned = cfg.reward_scale * learned + progress
+            if as_failure:
                 self.writer.add(obs, stored, learned, next_obs, True, True)
             else:
-                self.writer.add(
-                    obs, stored, cfg.reward_scale * reward + progress, next_obs, term, term or trunc
-                )
+                self.writer.add(obs, stored, learned, next_obs, term, term or trunc)
             obs = next_obs
             st.steps += 1
             ep_return += reward
