@@ -15,7 +15,8 @@ from baselines.common.time_map import TimeMap
 from drone_charger_marl.errors import ConfigError
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
-from hadmc.networks import LatentActor
+from hadmc.features import DecisionFeatures
+from hadmc.networks import FeatureTwinCritic, LatentActor
 from hadmc.shield import Shield
 
 
@@ -61,8 +62,24 @@ def refine_mask(
     return mask
 
 
-def build_actor(cfg: HaDMCConfig, obs_dim: int, generator: torch.Generator) -> LatentActor:
-    actor = LatentActor(obs_dim, cfg.kappa1, cfg.x_dim, cfg.hidden)
+def build_features(cfg: HaDMCConfig, obs_dim: int, constants: Shield | None) -> DecisionFeatures | None:
+    """The decision features of ``cfg.decision_features`` (None when off); ``constants`` carries the
+    deployment's physical constants that the observation does not (the shield's)."""
+    if not cfg.decision_features:
+        return None
+    if constants is None:
+        raise ConfigError(
+            "config decision_features (True) needs the deployment's constants (a hadmc.shield.Shield); got None."
+        )
+    return DecisionFeatures(
+        obs_dim, constants.m, constants.area_size, constants.capacity, constants.tau_scale
+    )
+
+
+def build_actor(
+    cfg: HaDMCConfig, obs_dim: int, generator: torch.Generator, constants: Shield | None = None
+) -> LatentActor:
+    actor = LatentActor(obs_dim, cfg.kappa1, cfg.x_dim, cfg.hidden, build_features(cfg, obs_dim, constants))
     kaiming_init(actor, generator)
     return actor
 
@@ -79,7 +96,8 @@ class HaDMCAgent:
         device: torch.device,
         shield: Shield | None = None,
     ) -> None:
-        """``shield`` is required when ``cfg.shield`` (it carries the deployment's constants)."""
+        """``shield`` is required when ``cfg.shield`` or ``cfg.decision_features`` (it carries the
+        deployment's constants)."""
         if cfg.shield and shield is None:
             raise ConfigError(
                 "config shield (True) needs the agent's shield argument (a hadmc.shield.Shield); got None."
@@ -87,8 +105,12 @@ class HaDMCAgent:
         self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
         self.shield = shield if cfg.shield else None
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
-        actor = build_actor(cfg, obs_dim, gens.torch)
-        critic = TwinCritic(obs_dim, cfg.kappa1 + cfg.x_dim, cfg.hidden)
+        actor = build_actor(cfg, obs_dim, gens.torch, shield)
+        features = build_features(cfg, obs_dim, shield)
+        if features is None:
+            critic = TwinCritic(obs_dim, cfg.kappa1 + cfg.x_dim, cfg.hidden)
+        else:
+            critic = FeatureTwinCritic(features, cfg.kappa1 + cfg.x_dim, cfg.hidden)
         kaiming_init(critic, gens.torch)
         hp = TD3Hyperparameters(
             actor_lr=cfg.lr,

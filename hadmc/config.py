@@ -105,6 +105,11 @@ class HaDMCConfig:
     p_{i+1} when the drone could not reach a charging point afterwards, cap the observation time at
     the survivable one, and raise a charging time to the least one after which the drone can move on
     (``hadmc.shield``; lossless: no successful schedule loses a move). Off by default."""
+    decision_features: bool = False
+    """Learner-side, not the paper's: actor and critic also read travel energies and times computed
+    from the observation (per charging point: flight to it and from it to the next target, the
+    charger's travel to it; for the next target: flight to it, on to a charging point, GRD's spare
+    energy test; ``hadmc.features``). Off by default (the raw observation only)."""
     random_action_prob: float = 0.0
     """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
     drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
@@ -158,7 +163,13 @@ class HaDMCConfig:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:
             raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
-        for name in ("truncation_as_failure", "potential_shaping", "mask_idle_rendezvous", "shield"):
+        for name in (
+            "truncation_as_failure",
+            "potential_shaping",
+            "mask_idle_rendezvous",
+            "shield",
+            "decision_features",
+        ):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
         p = self.random_action_prob

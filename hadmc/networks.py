@@ -7,19 +7,45 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from baselines.common.networks import mlp
+from baselines.common.networks import TwinCritic, mlp
+from hadmc.features import DecisionFeatures
 
 
 class LatentActor(nn.Module):
-    """s -> (z, x), both in [-1, 1], returned concatenated ``[z, x]`` (what the critic sees)."""
+    """s -> (z, x), both in [-1, 1], returned concatenated ``[z, x]`` (what the critic sees).
 
-    def __init__(self, obs_dim: int, z_dim: int, x_dim: int, hidden: Sequence[int]) -> None:
+    With ``features`` the trunk reads ``features(s)`` (``hadmc.features``) instead of s."""
+
+    def __init__(
+        self,
+        obs_dim: int,
+        z_dim: int,
+        x_dim: int,
+        hidden: Sequence[int],
+        features: DecisionFeatures | None = None,
+    ) -> None:
         super().__init__()
         self.z_dim, self.x_dim = z_dim, x_dim
-        self.trunk = nn.Sequential(*mlp(obs_dim, hidden[-1], hidden[:-1]), nn.ReLU())
+        self.features = features if features is not None else nn.Identity()
+        in_dim = features.out_dim if features is not None else obs_dim
+        self.trunk = nn.Sequential(*mlp(in_dim, hidden[-1], hidden[:-1]), nn.ReLU())
         self.z_head = nn.Linear(hidden[-1], z_dim)
         self.x_head = nn.Linear(hidden[-1], x_dim)
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
-        h = self.trunk(obs)
+        h = self.trunk(self.features(obs))
         return torch.cat([torch.tanh(self.z_head(h)), torch.tanh(self.x_head(h))], dim=-1)
+
+
+class FeatureTwinCritic(TwinCritic):
+    """TD3's twin critic on ``features(s)`` (``hadmc.features``) instead of s."""
+
+    def __init__(self, features: DecisionFeatures, action_dim: int, hidden: Sequence[int]) -> None:
+        super().__init__(features.out_dim, action_dim, hidden)
+        self.features = features
+
+    def forward(self, obs: torch.Tensor, action: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return super().forward(self.features(obs), action)
+
+    def q1_value(self, obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        return super().q1_value(self.features(obs), action)

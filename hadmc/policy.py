@@ -69,10 +69,12 @@ class HaDMCPolicy:
             r = data["ranges"]
             self.ranges = TimeMap(int(r["m"]), tuple(r["observe"]), tuple(r["charge"]))
             gen = torch.Generator().manual_seed(0)  # weights are overwritten below
-            self.actor = build_actor(self.cfg, int(data["obs_dim"]), gen)
+            # files written before the shield existed have no "shield" and both options off
+            uses_constants = self.cfg.shield or self.cfg.decision_features
+            constants = Shield.from_dict(data["shield"]) if uses_constants else None
+            self.shield = constants if self.cfg.shield else None
+            self.actor = build_actor(self.cfg, int(data["obs_dim"]), gen, constants)
             self.decoder = build_decoder(self.cfg, int(data["obs_dim"]), self.ranges.m, gen)
-            # files written before the shield existed have no "shield" and the option off
-            self.shield = Shield.from_dict(data["shield"]) if self.cfg.shield else None
             self.actor.load_state_dict(data["actor"])
             missing, unexpected = self.decoder.load_state_dict(data["decoder"], strict=False)
             if unexpected or any(not k.startswith(TRAINING_ONLY) for k in missing):
