@@ -10,6 +10,9 @@ changes nothing. The shield removes exactly the moves that no successful schedul
   to the charging point nearest to p_{i+1}, so observing p_{i+1} for tau can be survived iff
   gamma_f (t(x, p) + min_k t(p, c_k)) + gamma_o tau <= e_x. The shield forbids observing when that
   fails for tau = tau_min, and caps tau at the largest value that satisfies it.
+- **Home.** Once every PoI is observed and the drone can reach the depot, flying home is the only
+  move left: any charge first flies to c_k and then home, no shorter by the triangle inequality, and
+  adds its waiting and charging time to t(E) while u(E) is already fixed.
 - **Charge.** After charging at c_k the drone must either observe p_{i+1} (and survive it, as above;
   or fly home once all are done) or fly to another charging point; charging at c_k again is the same
   as charging longer now (the charger is there, the cap on tau~ is the same). So the shield raises
@@ -141,16 +144,21 @@ class Shield:
         return self._min_charge_time(self._read(obs), k)
 
     def refine(self, obs: np.ndarray, mask: np.ndarray | None) -> np.ndarray | None:
-        """``mask`` without the observe rows (a_dis >= m) when observing cannot be survived.
+        """``mask`` without the observe rows (a_dis >= m) when observing cannot be survived, and
+        without the charge rows (a_dis < m) once every PoI is observed and the env allows flying home.
 
         If that would leave nothing allowed, ``mask`` is returned unchanged (the env then decides).
         """
         if mask is None:
             return mask
         s = self._read(obs)
+        refined = np.array(mask, copy=True)
+        if s.done >= s.n:  # all observed: once the env allows flying home, only that is left
+            if refined[self.m :].any():
+                refined[: self.m] = 0
+            return refined
         if self._max_observe_time(s) + MARGIN >= s.tau_min:
             return mask
-        refined = np.array(mask, copy=True)
         refined[self.m :] = 0
         return refined if refined.any() else mask
 

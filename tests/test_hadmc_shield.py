@@ -8,6 +8,7 @@ import torch
 
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
+from baselines.grd import grd_decision
 from baselines.optimal import solve
 from drone_charger_marl import constants as C
 from drone_charger_marl.env import CHARGER, DRONE
@@ -93,14 +94,18 @@ def test_shield_forbids_exactly_the_observations_that_strand_the_drone() -> None
 
 @pytest.mark.parametrize("scenario", C.SCENARIOS)
 def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
-    """Lossless: the certified optimum's every stage is allowed and its tau is never capped."""
+    """Lossless: the certified optimum's every stage is allowed and its tau is never capped; once all
+    PoIs are observed, a stop on the way home (a tie) becomes the direct flight home, never slower."""
     deployments = load_deployments(scenario, "test")[:10]
     env = JointEnv(deployments=deployments)
     shield = _shield(env)
     for d in deployments:
         obs, info = env.reset(options={"deployment": d})
-        for stage in solve(d).schedule:
+        optimum = solve(d)
+        for stage in optimum.schedule:
             (a, tau), (ck, tau_c) = stage[DRONE], stage[CHARGER]
+            if env.sim.done == env.sim.n and a == 0 and info["action_mask"][env.m :].any():
+                a = 1  # the shield's "home" part: fly home now instead
             a_dis = env.m * int(a) + int(ck)
             time = tau if a == 1 else tau_c
             assert shield.refine(obs, info["action_mask"])[a_dis] == 1, (d.id, stage)
@@ -110,7 +115,10 @@ def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
                     stage,
                 )
             obs, _, term, trunc, info = env.step((a_dis, np.array([time], dtype=np.float64)))
+            if term:
+                break
         assert term and info["metrics"]["success"]
+        assert info["metrics"]["objective"] >= optimum.objective * (1 - 1e-9), d.id
 
 
 @pytest.mark.parametrize("scenario", ["SA1", "SA4", "SR4"])
@@ -162,3 +170,19 @@ def test_a_shielded_policy_file_carries_its_shield(tmp_path) -> None:
     torch.save(data, broken)
     with pytest.raises(CheckpointError, match="malformed"):
         HaDMCPolicy(broken, "SA1")
+
+
+def test_once_all_are_observed_the_shield_only_lets_the_drone_fly_home() -> None:
+    deployments = load_deployments("SR1", "train")[:5]
+    env = JointEnv(deployments=deployments)
+    shield = _shield(env)
+    for d in deployments:
+        obs, info = env.reset(options={"deployment": d})
+        while env.sim.done < env.sim.n:  # GRD up to the last PoI
+            a, ck, full = grd_decision(env.sim)
+            t = env.sim.tau_max[env.sim.done] if a == 1 else 10.0
+            obs, _, _, _, info = env.step((env.m * a + ck, np.array([t])))
+        mask = info["action_mask"]
+        assert mask[env.m :].all() and mask[: env.m].any()  # the env allows both
+        refined = shield.refine(obs, mask)
+        assert not refined[: env.m].any() and np.array_equal(refined[env.m :], mask[env.m :])
