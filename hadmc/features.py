@@ -28,6 +28,9 @@ from torch import nn
 from drone_charger_marl import constants as C
 from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE
 
+_CACHE: list[tuple[tuple, torch.Tensor, torch.Tensor]] = []
+"""The last two (key, input, output) of any DecisionFeatures (see ``forward``)."""
+
 
 def feature_size(m: int) -> int:
     return 4 * m + 5
@@ -45,6 +48,19 @@ class DecisionFeatures(nn.Module):
         self.cp0 = self.poi0 + POI_SIZE * self.n
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        # one TD3 update feeds the same two batches (obs, next_obs) to up to five networks, each with
+        # its own copy of this module: compute each batch once (the cache holds the inputs, so their
+        # ids stay unique; ``_version`` changes if a batch is written in place)
+        key = (id(obs), obs._version, self.n, self.m, self.area, self.capacity, self.tau_scale)
+        for entry_key, _, out in _CACHE:
+            if entry_key == key:
+                return out
+        out = self._compute(obs)
+        _CACHE.append((key, obs, out))
+        del _CACHE[:-2]
+        return out
+
+    def _compute(self, obs: torch.Tensor) -> torch.Tensor:
         n, m, a, cap = self.n, self.m, self.area, self.capacity
         here, target = obs[:, 0:2] * a, obs[:, 5:7] * a
         energy = obs[:, 2] * cap
