@@ -17,7 +17,7 @@ from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
 from hadmc.features import DecisionFeatures
 from hadmc.networks import FeatureTwinCritic, LatentActor
-from hadmc.shield import Shield
+from hadmc.shield import Shield, Visits
 
 
 def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Generator) -> ActionDecoder:
@@ -39,24 +39,34 @@ def decode_action(
     latent: np.ndarray,
     mask: np.ndarray | None,
     obs: np.ndarray | None,
+    visits: Visits | None = None,
 ) -> tuple[int, float]:
-    """Latent [z, x] -> (a_dis, time): the env's mask refined by the learner options, then decoded."""
-    mask = refine_mask(cfg, ranges.m, shield, mask, obs)
+    """Latent [z, x] -> (a_dis, time): the env's mask refined by the learner options, then decoded.
+
+    ``visits`` is the episode's memory for ``shield_memory`` (None: not used)."""
+    visited = visits.update(obs, ranges.m) if visits is not None and obs is not None else None
+    mask = refine_mask(cfg, ranges.m, shield, mask, obs, visited)
     a_dis, u = decoder.decode_one(latent, mask, cfg.kappa1)
     time = ranges.to_time(a_dis, u)
     if shield is not None and obs is not None:
-        time = shield.clamp_time(obs, a_dis, time)
+        time = shield.clamp_time(obs, a_dis, time, visited)
     return a_dis, time
 
 
 def refine_mask(
-    cfg: HaDMCConfig, m: int, shield: Shield | None, mask: np.ndarray | None, obs: np.ndarray | None
+    cfg: HaDMCConfig,
+    m: int,
+    shield: Shield | None,
+    mask: np.ndarray | None,
+    obs: np.ndarray | None,
+    visited: np.ndarray | None = None,
 ) -> np.ndarray | None:
-    """The env's joint mask with the options ``mask_idle_rendezvous`` and ``shield`` applied."""
+    """The env's joint mask with the options ``mask_idle_rendezvous`` and ``shield`` applied
+    (``visited``: the charging points of ``shield_memory``, or None)."""
     if obs is None:
         return mask
     if shield is not None:  # first: charging in place may be the only way on from a dead end
-        mask = shield.refine(obs, mask)
+        mask = shield.refine(obs, mask, visited)
     if cfg.mask_idle_rendezvous:
         mask = forbid_idle_rendezvous(obs, mask, m)
     return mask
@@ -104,6 +114,8 @@ class HaDMCAgent:
             )
         self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
         self.shield = shield if cfg.shield else None
+        # shield_memory: the exploring and the evaluating episodes interleave, so one memory each
+        self.visits = {"explore": Visits(), "greedy": Visits()} if cfg.shield_memory else {}
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
         actor = build_actor(cfg, obs_dim, gens.torch, shield)
         features = build_features(cfg, obs_dim, shield)
@@ -129,9 +141,16 @@ class HaDMCAgent:
         return self.td3.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].cpu().numpy()
 
     def to_env_action(
-        self, latent: np.ndarray, mask: np.ndarray | None, obs: np.ndarray | None = None
+        self,
+        latent: np.ndarray,
+        mask: np.ndarray | None,
+        obs: np.ndarray | None = None,
+        stream: str = "greedy",
     ) -> tuple[int, np.ndarray]:
-        a_dis, time = decode_action(self.cfg, self.decoder, self.ranges, self.shield, latent, mask, obs)
+        visits = self.visits.get(stream)
+        a_dis, time = decode_action(
+            self.cfg, self.decoder, self.ranges, self.shield, latent, mask, obs, visits
+        )
         return a_dis, np.array([time], dtype=np.float32)
 
     def explore(self, obs: np.ndarray, mask: np.ndarray) -> tuple[tuple[int, np.ndarray], np.ndarray]:
@@ -142,7 +161,9 @@ class HaDMCAgent:
         """
         eps = self.cfg.random_action_prob
         if eps > 0.0 and self.gens.numpy.random() < eps:
-            mask = refine_mask(self.cfg, self.ranges.m, self.shield, mask, obs)
+            visits = self.visits.get("explore")
+            visited = visits.update(obs, self.ranges.m) if visits is not None else None
+            mask = refine_mask(self.cfg, self.ranges.m, self.shield, mask, obs, visited)
             allowed = np.flatnonzero(mask) if mask.any() else np.arange(len(mask))
             a = int(self.gens.numpy.choice(allowed))
             z = self.decoder.codes_np()[a]
@@ -152,7 +173,7 @@ class HaDMCAgent:
             latent = self.latent(obs)
         noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
         latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
-        return self.to_env_action(latent, mask, obs), latent
+        return self.to_env_action(latent, mask, obs, "explore"), latent
 
     def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
         return self.to_env_action(self.latent(obs), mask, obs)

@@ -105,6 +105,11 @@ class HaDMCConfig:
     p_{i+1} when the drone could not reach a charging point afterwards, cap the observation time at
     the survivable one, and raise a charging time to the least one after which the drone can move on
     (``hadmc.shield``; lossless: no successful schedule loses a move). Off by default."""
+    shield_memory: bool = False
+    """Learner-side, not the paper's; needs ``shield``: the shield also remembers the charging
+    points visited since the last observation and forbids charging there again (a round trip with
+    no observation is never needed), raising a charge to the least that lets the drone observe on or
+    reach a charging point not yet visited (``hadmc.shield.Visits``). Off by default."""
     decision_features: bool = False
     """Learner-side, not the paper's: actor and critic also read travel energies and times computed
     from the observation (per charging point: flight to it and from it to the next target, the
@@ -168,6 +173,7 @@ class HaDMCConfig:
             "potential_shaping",
             "mask_idle_rendezvous",
             "shield",
+            "shield_memory",
             "decision_features",
         ):
             if not isinstance(getattr(self, name), bool):
@@ -176,6 +182,8 @@ class HaDMCConfig:
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
             raise ConfigError(f"random_action_prob ({self.random_action_prob!r}) must be in [0, 1].")
         check_learned_reward(self.reward_scale, self.progress_reward)
+        if self.shield_memory and not self.shield:
+            raise ConfigError("shield_memory (True) needs shield (False); set shield=True as well.")
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

@@ -22,7 +22,7 @@ from drone_charger_marl.errors import CheckpointError
 from drone_charger_marl.joint import joint_mask
 from hadmc.agent import build_actor, build_decoder, decode_action
 from hadmc.config import HaDMCConfig
-from hadmc.shield import Shield
+from hadmc.shield import Shield, Visits
 
 POLICY_KIND = "hadmc-policy"
 TRAINING_ONLY = ("aae.encoder.", "aae.discriminator.")
@@ -88,15 +88,18 @@ class HaDMCPolicy:
             )
         self.actor.eval()
         self.decoder.refresh_cache()
+        self.visits: Visits | None = Visits() if self.cfg.shield_memory else None
         self.info = data.get("info", {})
 
     def reset(self, env: DroneChargerParallelEnv) -> None:
-        """Nothing to reset: the policy is a function of the observation and the masks."""
+        """A new episode: the shield's memory (``shield_memory``) starts over; otherwise the policy is
+        a function of the observation and the masks."""
+        self.visits = Visits() if self.cfg.shield_memory else None
 
     @torch.no_grad()
     def joint_action(self, obs: np.ndarray, mask: np.ndarray | None) -> tuple[int, float]:
         latent = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0].numpy()
-        return decode_action(self.cfg, self.decoder, self.ranges, self.shield, latent, mask, obs)
+        return decode_action(self.cfg, self.decoder, self.ranges, self.shield, latent, mask, obs, self.visits)
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
         a_dis, time = self.joint_action(observations[DRONE], joint_mask(infos, self.ranges.m))

@@ -19,6 +19,13 @@ changes nothing. The shield removes exactly the moves that no successful schedul
   tau~ to the least charge that makes one of those moves possible (the env still caps it at a full
   battery). A schedule that charges less here has to charge again here before it can move.
 
+- **Memory (optional).** A round trip between charging points with no observation in between is
+  never needed: charging longer at the first visit reaches the same place and energy, with the
+  charger there, no later. ``Visits`` remembers the charging points the drone has stood at since its
+  last observation; given one, the shield also forbids charging at those and lowers the "least
+  charge" above to the one that lets the drone observe on or hop to a charging point not yet visited.
+  The observation alone cannot say where the drone has been, so this part is a memory of the episode.
+
 Every successful schedule keeps its moves (a test replays the certified optimum through it).
 Read from the observation (``drone_charger_marl.observation``: normalised positions, energy, the
 PoIs' tau_min, gamma_c) and the deployment's physical constants that the observation does not carry
@@ -58,6 +65,33 @@ class _State:
     gamma_c: float
     cps: np.ndarray
     tau_min: float
+
+
+class Visits:
+    """The charging points the drone has stood at since its last observation, in one episode.
+
+    Fed every observation of the episode in order (``update``; calling it twice with the same one
+    changes nothing); it starts over when a PoI is observed or a new episode begins (the clock is 0
+    or runs backwards). One instance per stream of episodes: a run's exploring and evaluating
+    episodes interleave, so each keeps its own.
+    """
+
+    def __init__(self) -> None:
+        self.visited: np.ndarray | None = None
+        self._done = -1
+        self._clock = -1.0
+
+    def update(self, obs: np.ndarray, m: int) -> np.ndarray:
+        """Record where ``obs`` puts the drone; returns the visited mask over the m charging points."""
+        n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
+        done, clock = int(round(float(obs[4]) * n)), float(obs[3])
+        if self.visited is None or clock <= 0.0 or clock < self._clock or done != self._done:
+            self.visited = np.zeros(m, dtype=bool)
+        self._done, self._clock = done, clock
+        cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
+        cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2]
+        self.visited |= np.all(np.abs(cps - obs[0:2]) <= 1e-6, axis=1)
+        return self.visited.copy()
 
 
 @dataclasses.dataclass(frozen=True)
@@ -124,10 +158,12 @@ class Shield:
             return float("inf") if spare >= 0.0 else -float("inf")
         return spare / s.gamma_o
 
-    def _min_charge_time(self, s: _State, k: int) -> float:
+    def _min_charge_time(self, s: _State, k: int, visited: np.ndarray | None = None) -> float:
         at = s.cps[k]
         arrival = s.energy - s.gamma_f * np.linalg.norm(at - s.here) / s.speed
-        others = np.delete(s.cps, k, axis=0)
+        hop_to = np.ones(self.m, dtype=bool) if visited is None else ~visited
+        hop_to[k] = False
+        others = s.cps[hop_to]
         hop = s.gamma_f * np.linalg.norm(others - at, axis=1).min() / s.speed if len(others) else np.inf
         need = min(self._onward_energy(s, at), hop) + MARGIN
         return max(0.0, (need - arrival) / s.gamma_c)
@@ -139,15 +175,20 @@ class Shield:
     def tau_min(self, obs: np.ndarray) -> float:
         return self._read(obs).tau_min
 
-    def min_charge_time(self, obs: np.ndarray, k: int) -> float:
-        """Least tau~ at c_k after which the drone can observe on or reach another charging point."""
-        return self._min_charge_time(self._read(obs), k)
+    def min_charge_time(self, obs: np.ndarray, k: int, visited: np.ndarray | None = None) -> float:
+        """Least tau~ at c_k after which the drone can observe on or reach another charging point
+        (one not in ``visited``, when given)."""
+        return self._min_charge_time(self._read(obs), k, visited)
 
-    def refine(self, obs: np.ndarray, mask: np.ndarray | None) -> np.ndarray | None:
+    def refine(
+        self, obs: np.ndarray, mask: np.ndarray | None, visited: np.ndarray | None = None
+    ) -> np.ndarray | None:
         """``mask`` without the observe rows (a_dis >= m) when observing cannot be survived, and
         without the charge rows (a_dis < m) once every PoI is observed and the env allows flying home.
 
-        If that would leave nothing allowed, ``mask`` is returned unchanged (the env then decides).
+        With ``visited`` (``Visits``), the charge rows of those charging points are forbidden too,
+        unless that alone would leave nothing allowed. If the rest would leave nothing allowed,
+        ``mask`` is returned unchanged (the env then decides).
         """
         if mask is None:
             return mask
@@ -156,15 +197,27 @@ class Shield:
         if s.done >= s.n:  # all observed: once the env allows flying home, only that is left
             if refined[self.m :].any():
                 refined[: self.m] = 0
-            return refined
-        if self._max_observe_time(s) + MARGIN >= s.tau_min:
-            return mask
-        refined[self.m :] = 0
-        return refined if refined.any() else mask
+                return refined
+        elif self._max_observe_time(s) + MARGIN < s.tau_min:
+            refined[self.m :] = 0
+            if not refined.any():
+                return mask
+        if visited is not None:
+            unvisited = np.array(refined, copy=True)
+            unvisited[: self.m][visited] = 0
+            if unvisited.any():
+                return unvisited
+        return refined
 
-    def clamp_time(self, obs: np.ndarray, a_dis: int, time: float) -> float:
-        """tau capped at the survivable one (never below tau_min); tau~ raised to the least useful."""
+    def clamp_time(
+        self, obs: np.ndarray, a_dis: int, time: float, visited: np.ndarray | None = None
+    ) -> float:
+        """tau capped at the survivable one (never below tau_min); tau~ raised to the least useful
+        (with ``visited``: the least after which the drone can move on without a round trip)."""
         s = self._read(obs)
         if a_dis < self.m:
-            return max(time, self._min_charge_time(s, a_dis))
+            if visited is not None:
+                visited = visited.copy()
+                visited[a_dis] = True  # charging there makes it visited
+            return max(time, self._min_charge_time(s, a_dis, visited))
         return max(min(time, self._max_observe_time(s) - MARGIN), s.tau_min)

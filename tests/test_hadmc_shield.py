@@ -12,13 +12,14 @@ from baselines.grd import grd_decision
 from baselines.optimal import solve
 from drone_charger_marl import constants as C
 from drone_charger_marl.env import CHARGER, DRONE
+from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, refine_mask
 from hadmc.config import HaDMCConfig
 from hadmc.policy import HaDMCPolicy
-from hadmc.shield import MARGIN, Shield
+from hadmc.shield import MARGIN, Shield, Visits
 from hadmc.trainer import train_hadmc
 
 torch.set_num_threads(1)
@@ -92,8 +93,9 @@ def test_shield_forbids_exactly_the_observations_that_strand_the_drone() -> None
     assert shield.refine(obs, None) is None
 
 
+@pytest.mark.parametrize("memory", [False, True])
 @pytest.mark.parametrize("scenario", C.SCENARIOS)
-def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
+def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str, memory: bool) -> None:
     """Lossless: the certified optimum's every stage is allowed and its tau is never capped; once all
     PoIs are observed, a stop on the way home (a tie) becomes the direct flight home, never slower."""
     deployments = load_deployments(scenario, "test")[:10]
@@ -101,16 +103,18 @@ def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
     shield = _shield(env)
     for d in deployments:
         obs, info = env.reset(options={"deployment": d})
-        optimum = solve(d)
+        optimum, visits = solve(d), Visits()
         for stage in optimum.schedule:
             (a, tau), (ck, tau_c) = stage[DRONE], stage[CHARGER]
+            visited = visits.update(obs, env.m) if memory else None
             if env.sim.done == env.sim.n and a == 0 and info["action_mask"][env.m :].any():
                 a = 1  # the shield's "home" part: fly home now instead
             a_dis = env.m * int(a) + int(ck)
             time = tau if a == 1 else tau_c
-            assert shield.refine(obs, info["action_mask"])[a_dis] == 1, (d.id, stage)
+            assert shield.refine(obs, info["action_mask"], visited)[a_dis] == 1, (d.id, stage)
             if a == 0 or env.sim.done < env.sim.n:  # tau is not capped, tau~ not raised
-                assert shield.clamp_time(obs, a_dis, time) == pytest.approx(time, abs=2 * MARGIN), (
+                clamped = shield.clamp_time(obs, a_dis, time, visited)
+                assert clamped == pytest.approx(time, abs=2 * MARGIN), (
                     d.id,
                     stage,
                 )
@@ -121,23 +125,27 @@ def test_shield_keeps_every_move_of_the_optimal_schedule(scenario: str) -> None:
         assert info["metrics"]["objective"] >= optimum.objective * (1 - 1e-9), d.id
 
 
+@pytest.mark.parametrize("memory", [False, True])
 @pytest.mark.parametrize("scenario", ["SA1", "SA4", "SR4"])
-def test_random_play_under_the_shield_never_fails(scenario: str) -> None:
+def test_random_play_under_the_shield_never_fails(scenario: str, memory: bool) -> None:
     deployments = load_deployments(scenario, "train")[:20]
     env = JointEnv(deployments=deployments)
     shield = _shield(env)
     ranges = TimeMap.from_params(env.m, deployments[0].params)
-    cfg = HaDMCConfig(mask_idle_rendezvous=True, shield=True)
+    cfg = HaDMCConfig(mask_idle_rendezvous=True, shield=True, shield_memory=memory)
     rng = np.random.default_rng(0)
     outcomes = {"failed": 0, "success": 0, "truncated": 0}
+    visits = Visits()
     for d in deployments:
         obs, info = env.reset(options={"deployment": d})
         while True:
-            mask = refine_mask(cfg, env.m, shield, info["action_mask"], obs)
+            visited = visits.update(obs, env.m) if memory else None
+            mask = refine_mask(cfg, env.m, shield, info["action_mask"], obs, visited)
             allowed = np.flatnonzero(mask)
             observe = allowed[allowed >= env.m]
             a_dis = int(rng.choice(observe if observe.size and rng.random() < 0.8 else allowed))
-            time = shield.clamp_time(obs, a_dis, ranges.to_time(a_dis, rng.uniform(-1.0, 1.0)))
+            u = rng.uniform(-1.0, 1.0)
+            time = shield.clamp_time(obs, a_dis, ranges.to_time(a_dis, u), visited)
             obs, _, term, trunc, info = env.step((a_dis, np.array([time])))
             if term or trunc:
                 outcomes["failed" if env.sim.failed else ("success" if term else "truncated")] += 1
@@ -186,3 +194,45 @@ def test_once_all_are_observed_the_shield_only_lets_the_drone_fly_home() -> None
         assert mask[env.m :].all() and mask[: env.m].any()  # the env allows both
         refined = shield.refine(obs, mask)
         assert not refined[: env.m].any() and np.array_equal(refined[env.m :], mask[env.m :])
+
+
+def test_with_memory_the_shield_forbids_going_back_to_a_charging_point_before_the_next_poi() -> None:
+    deployments = load_deployments("SA2", "train")[:1]
+    env = JointEnv(deployments=deployments)
+    shield, visits, m = _shield(env), Visits(), env.m
+    obs, info = env.reset(seed=0)
+    assert np.flatnonzero(visits.update(obs, m)).tolist() == [0]  # the drone starts at the depot
+    for k in (3, 5):  # hop to c3, then to c5, charging a little at each, observing nothing
+        obs, _, _, _, info = env.step((k, np.array([1.0])))
+        visited = visits.update(obs, m)
+        assert np.array_equal(visits.update(obs, m), visited)  # the same observation again: no change
+    assert np.flatnonzero(visited).tolist() == [0, 3, 5]
+    mask = info["action_mask"]
+    refined = shield.refine(obs, mask, visited)
+    assert mask[[0, 3]].all() and not refined[[0, 3, 5]].any()  # no way back, nor charging in place
+    assert np.array_equal(refined[m:], shield.refine(obs, mask)[m:])
+    # the least charge at c5 would hop back to c3; with the memory it must reach somewhere new
+    assert shield.clamp_time(obs, 5, 0.0, visited) >= shield.clamp_time(obs, 5, 0.0)
+    obs, _, _, _, info = env.step((m + 5, np.array([8.0])))  # observe p1: the memory starts over
+    assert env.sim.done == 1 and not visits.update(obs, m).any()
+    obs, _ = env.reset()
+    assert np.flatnonzero(visits.update(obs, m)).tolist() == [0]  # a new episode: at the depot again
+    with pytest.raises(ConfigError, match="shield_memory"):
+        HaDMCConfig(shield_memory=True)
+
+
+def test_a_policy_with_shield_memory_remembers_within_an_episode_only(tmp_path) -> None:
+    tiny = dict(
+        pretrain_buffer_size=300, pretrain_steps=5, pretrain_batch_size=64, batch_size=32, total_steps=120,
+        eval_every=120, checkpoint_every=120, eval_deployments=2, hidden=(16, 16), decoder_hidden=(16, 16),
+    )  # fmt: skip
+    cfg = HaDMCConfig(shield=True, shield_memory=True, mask_idle_rendezvous=True, **tiny)
+    result = train_hadmc("SA1", cfg, 0, tmp_path, device="cpu", progress=False)
+    policy = HaDMCPolicy(result.policy_path, "SA1")
+    d = load_deployments("SA1", "test")[0]
+    first, again = run_episode(policy, d), run_episode(policy, d)
+    assert first.stages == again.stages  # reset between episodes: the same deployment, the same play
+    visited = policy.visits.visited
+    assert visited is not None and visited.shape == (4,)
+    replayed = replay_stages(d, first.stages)
+    assert replayed["objective"] == first.metrics["objective"]
