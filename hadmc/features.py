@@ -15,9 +15,9 @@ shield's rules use next to the raw observation (which is kept, so nothing is los
   survived without a charge first), and the flight energy from it to the target after it;
 - the charger's lead: how long it stays busy after the drone's clock, over a full charge's time.
 
-A learner option (``HaDMCConfig.decision_features``), not the paper's; differentiable-free (no
-parameters), batched in torch, so actor and critic compute it inside their forward pass and the
-replay buffer keeps raw observations.
+A learner option (``HaDMCConfig.decision_features``), not the paper's; parameter-free, batched in
+torch, so actor and critic compute it inside their forward pass and the replay buffer keeps raw
+observations.
 """
 
 from __future__ import annotations

@@ -18,15 +18,15 @@ changes nothing. The shield removes exactly the moves that no successful schedul
   as charging longer now (the charger is there, the cap on tau~ is the same). So the shield raises
   tau~ to the least charge that makes one of those moves possible (the env still caps it at a full
   battery). A schedule that charges less here has to charge again here before it can move.
-
 - **Memory (optional).** A round trip between charging points with no observation in between is
   never needed: charging longer at the first visit reaches the same place and energy, with the
   charger there, no later. ``Visits`` remembers the charging points the drone has stood at since its
-  last observation; given one, the shield also forbids charging at those and lowers the "least
-  charge" above to the one that lets the drone observe on or hop to a charging point not yet visited.
+  last observation; given one, the shield also forbids charging at those, and the "least charge"
+  above counts only hops to charging points not yet visited.
   The observation alone cannot say where the drone has been, so this part is a memory of the episode.
 
-Every successful schedule keeps its moves (a test replays the certified optimum through it).
+Every successful schedule keeps its moves, except that a stop on the way home becomes the direct
+flight home, never slower (a test replays the certified optimum through it).
 Read from the observation (``drone_charger_marl.observation``: normalised positions, energy, the
 PoIs' tau_min, gamma_c) and the deployment's physical constants that the observation does not carry
 (area size, capacity, the tau scale). A learner option (``HaDMCConfig.shield``), not SPEC's.
