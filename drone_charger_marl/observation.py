@@ -35,6 +35,11 @@ def observation_size(n: int, m: int) -> int:
     return DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n + CP_SIZE * m
 
 
+def poi_count(obs_dim: int, m: int) -> int:
+    """n from the observation's length and m (the inverse of ``observation_size``)."""
+    return (obs_dim - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
+
+
 def observation_space(n: int, m: int) -> spaces.Box:
     size = observation_size(n, m)
     high = np.full(size, 1.0, dtype=np.float32)

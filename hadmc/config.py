@@ -168,16 +168,9 @@ class HaDMCConfig:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:
             raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
-        for name in (
-            "truncation_as_failure",
-            "potential_shaping",
-            "mask_idle_rendezvous",
-            "shield",
-            "shield_memory",
-            "decision_features",
-        ):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
+        for field in dataclasses.fields(self):
+            if field.type == "bool" and not isinstance(getattr(self, field.name), bool):
+                raise ConfigError(f"{field.name} ({getattr(self, field.name)!r}) must be a bool.")
         p = self.random_action_prob
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
             raise ConfigError(f"random_action_prob ({self.random_action_prob!r}) must be in [0, 1].")

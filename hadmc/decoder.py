@@ -16,7 +16,7 @@ import torch
 from torch import nn
 
 from baselines.common.networks import mlp
-from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE
+from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
 
 POSITION_ATOL = 1e-6
 """Two normalised positions within this distance (per coordinate) are the same point."""
@@ -46,6 +46,14 @@ def nearest_action(z: np.ndarray, codes: np.ndarray, mask: np.ndarray | None) ->
     return int(np.argmin(dist))
 
 
+def charging_point_here(obs: np.ndarray, m: int) -> np.ndarray:
+    """Boolean mask over the m charging points: the one the drone stands at (if any), read from
+    ``obs`` (the drone's x/A, y/A first, the charging points' x/A, y/A last)."""
+    cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * poi_count(obs.shape[0], m)
+    cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2]
+    return np.all(np.abs(cps - obs[:2]) <= POSITION_ATOL, axis=1)
+
+
 def forbid_idle_rendezvous(obs: np.ndarray, mask: np.ndarray | None, m: int) -> np.ndarray | None:
     """The joint mask without "charge at the charging point where the drone already is".
 
@@ -59,10 +67,7 @@ def forbid_idle_rendezvous(obs: np.ndarray, mask: np.ndarray | None, m: int) -> 
     """
     if mask is None:
         return mask
-    n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
-    cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
-    cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2]
-    here = np.all(np.abs(cps - obs[:2]) <= POSITION_ATOL, axis=1)
+    here = charging_point_here(obs, m)
     if not here.any():
         return mask
     refined = np.array(mask, copy=True)

@@ -26,7 +26,7 @@ import torch
 from torch import nn
 
 from drone_charger_marl import constants as C
-from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE
+from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
 
 _CACHE: list[tuple[tuple, torch.Tensor, torch.Tensor]] = []
 """The last two (key, input, output) of any DecisionFeatures (see ``forward``)."""
@@ -41,7 +41,7 @@ class DecisionFeatures(nn.Module):
 
     def __init__(self, obs_dim: int, m: int, area_size: float, capacity: float, tau_scale: float) -> None:
         super().__init__()
-        self.n = (obs_dim - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
+        self.n = poi_count(obs_dim, m)
         self.m, self.area, self.capacity, self.tau_scale = m, area_size, capacity, tau_scale
         self.out_dim = obs_dim + feature_size(m)
         self.poi0 = DRONE_SIZE + CHARGER_SIZE

@@ -40,8 +40,9 @@ from typing import Any
 import numpy as np
 
 from drone_charger_marl import constants as C
-from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE
+from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
 from drone_charger_marl.params import PhysicalParams
+from hadmc.decoder import charging_point_here
 
 MARGIN = 1e-4
 """Tolerance in energy (observation time at gamma_o = 1) against the float32 rounding of the
@@ -83,14 +84,11 @@ class Visits:
 
     def update(self, obs: np.ndarray, m: int) -> np.ndarray:
         """Record where ``obs`` puts the drone; returns the visited mask over the m charging points."""
-        n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
-        done, clock = int(round(float(obs[4]) * n)), float(obs[3])
+        done, clock = int(round(float(obs[4]) * poi_count(obs.shape[0], m))), float(obs[3])
         if self.visited is None or clock <= 0.0 or clock < self._clock or done != self._done:
             self.visited = np.zeros(m, dtype=bool)
         self._done, self._clock = done, clock
-        cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
-        cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2]
-        self.visited |= np.all(np.abs(cps - obs[0:2]) <= 1e-6, axis=1)
+        self.visited |= charging_point_here(obs, m)
         return self.visited.copy()
 
 
@@ -122,7 +120,7 @@ class Shield:
 
     def _read(self, obs: np.ndarray) -> _State:
         m, a = self.m, self.area_size
-        n = (obs.shape[0] - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
+        n = poi_count(obs.shape[0], m)
         done = int(round(float(obs[4]) * n))
         cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
         poi = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * min(done, n - 1)

@@ -113,21 +113,12 @@ class LoopConfig:
         g = self.gamma
         if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 < g <= 1.0:
             raise ConfigError(f"gamma ({g!r}) must be a number in (0, 1].")
-        for name in ("truncation_as_failure", "potential_shaping"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
         check_learned_reward(self.reward_scale, self.progress_reward)
-        for field in dataclasses.fields(self):
+        for field in dataclasses.fields(self):  # the float fields are checked above
             value = getattr(self, field.name)
-            if field.name in (
-                "truncation_as_failure",
-                "potential_shaping",
-                "reward_scale",
-                "progress_reward",
-                "gamma",
-            ):
-                continue
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if field.type == "bool" and not isinstance(value, bool):
+                raise ConfigError(f"{field.name} ({value!r}) must be a bool.")
+            if field.type == "int" and (isinstance(value, bool) or not isinstance(value, int) or value < 1):
                 raise ConfigError(f"{field.name} ({value!r}) must be a positive integer.")
 
 
