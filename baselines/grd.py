@@ -54,6 +54,15 @@ def grd_decision(sim: Simulator) -> tuple[int, int, bool] | None:
     return None
 
 
+def grd_stage(sim: Simulator, decision: tuple[int, int, bool]) -> tuple[int, float, int, float]:
+    """A decision as the stage's actions (a, tau, c_k, tau~): observe for tau_max, charge full."""
+    a, ck, full = decision
+    if a == 1:
+        return (1, sim.tau_max[sim.done] if sim.done < sim.n else 0.0, ck, 0.0)
+    e_k = max(sim.energy - sim.gamma_f * sim.t_drone[sim.pos][ck], 0.0)
+    return (0, 0.0, ck, (sim.capacity - e_k) / sim.gamma_c if full else 0.0)
+
+
 class GRDPolicy:
     """GRD as a two-agent policy on the live env (reads the env's state: a heuristic)."""
 
@@ -72,10 +81,5 @@ class GRDPolicy:
         decision = grd_decision(sim)
         if decision is None:
             return None
-        a, ck, full = decision
-        if a == 1:
-            tau = sim.tau_max[sim.done] if sim.done < sim.n else 0.0
-            return {DRONE: (1, np.array([tau])), CHARGER: (ck, np.array([0.0]))}
-        e_k = max(sim.energy - sim.gamma_f * sim.t_drone[sim.pos][ck], 0.0)
-        charge = (sim.capacity - e_k) / sim.gamma_c if full else 0.0
-        return {DRONE: (0, np.array([0.0])), CHARGER: (ck, np.array([charge]))}
+        a, tau, ck, tau_c = grd_stage(sim, decision)
+        return {DRONE: (a, np.array([tau])), CHARGER: (ck, np.array([tau_c]))}

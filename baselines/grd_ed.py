@@ -13,11 +13,12 @@ deployment, with the same utility, route and charging stops. Deterministic.
 
 from __future__ import annotations
 
+import copy
 from typing import Any
 
 import numpy as np
 
-from baselines.grd import grd_decision
+from baselines.grd import grd_decision, grd_stage
 from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
 from drone_charger_marl.simulator import Simulator
 
@@ -30,13 +31,7 @@ def grd_route(sim: Simulator) -> tuple[list[tuple[int, float, int, float]], bool
         decision = grd_decision(sim)
         if decision is None:
             return route, True
-        a, ck, full = decision
-        if a == 1:
-            tau = sim.tau_max[sim.done] if sim.done < sim.n else 0.0
-            step = (1, tau, ck, 0.0)
-        else:
-            e_k = max(sim.energy - sim.gamma_f * sim.t_drone[sim.pos][ck], 0.0)
-            step = (0, 0.0, ck, (sim.capacity - e_k) / sim.gamma_c if full else 0.0)
+        step = grd_stage(sim, decision)
         route.append(step)
         sim.step(*step)
     return route, False
@@ -53,6 +48,28 @@ def early_dispatch(route: list[tuple[int, float, int, float]]) -> list[tuple[int
         elif target is not None:
             out[k] = (a, tau, target, tau_c)
     return out
+
+
+def early_dispatch_decision(sim: Simulator) -> tuple[int, int, bool] | None:
+    """GRD-ED's move from the state ``sim`` is in, whatever led there: GRD's decision, with the
+    charger sent, while the drone observes, to the point of GRD's next rendezvous from here.
+
+    GRD's decisions ignore the clocks, so that point is found by playing GRD ahead on a copy.
+    On a fresh episode this plays exactly ``GRDEDPolicy``'s stages; it also acts from states
+    that GRD would never reach (a learner's demonstrations start from such states).
+    """
+    decision = grd_decision(sim)
+    if decision is None or decision[0] == 0:
+        return decision
+    ahead = copy.deepcopy(sim)
+    while not ahead.finished:
+        step = grd_decision(ahead)
+        if step is None:
+            break
+        if step[0] == 0:
+            return (1, step[1], False)
+        ahead.step(*grd_stage(ahead, step))
+    return decision  # no charge ahead: the charger stays, as in ``early_dispatch``
 
 
 class GRDEDPolicy:

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import pytest
 
-from baselines.grd import GRDPolicy
-from baselines.grd_ed import GRDEDPolicy, early_dispatch, grd_route
+from baselines.grd import GRDPolicy, grd_decision, grd_stage
+from baselines.grd_ed import GRDEDPolicy, early_dispatch, early_dispatch_decision, grd_route
 from drone_charger_marl import constants as C
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.optima import optimal_objective
@@ -78,3 +78,36 @@ def test_grd_failure_is_kept_and_run_is_deterministic() -> None:
         assert not rec.metrics["success"] and rec.metrics["objective"] == 0.0
     d = load_deployments("SA3", "test")[7]
     assert run_episode(GRDEDPolicy(), d).stages == run_episode(GRDEDPolicy(), d).stages
+
+
+@pytest.mark.parametrize("scenario", ["SA1", "SR1", "SR4"])
+def test_state_based_decision_plays_the_planned_stages(scenario: str) -> None:
+    for d in load_deployments(scenario, "test")[:10]:
+        planned = run_episode(GRDEDPolicy(), d)
+        sim, stages = Simulator(d), []
+        while not sim.finished:
+            decision = early_dispatch_decision(sim)
+            if decision is None:
+                break
+            a, tau, ck, tau_c = grd_stage(sim, decision)
+            stages.append({"drone_0": [a, tau], "charger_0": [ck, tau_c]})
+            sim.step(a, tau, ck, tau_c)
+        assert stages == planned.stages, d.id
+        assert sim.objective == planned.metrics["objective"]
+
+
+def test_state_based_decision_acts_off_grds_route() -> None:
+    """From a state GRD never reaches (a half charge), the move is still GRD's rule with early dispatch."""
+    d = load_deployments("SA2", "test")[0]
+    sim = Simulator(d)
+    sim.step(0, 0.0, 1, 0.0)  # fly to charging point 1 and take no charge
+    decision = early_dispatch_decision(sim)
+    assert decision is not None
+    a, ck, _ = decision
+    ahead = Simulator(d)
+    ahead.step(0, 0.0, 1, 0.0)
+    assert a == grd_decision(ahead)[0]
+    if a == 1:  # the charger heads for GRD's next rendezvous from this state
+        while (step := grd_decision(ahead))[0] == 1:
+            ahead.step(*grd_stage(ahead, step))
+        assert ck == step[1]
