@@ -114,8 +114,8 @@ class HaDMCAgent:
             )
         self.cfg, self.ranges, self.gens, self.device = cfg, ranges, gens, device
         self.shield = shield if cfg.shield else None
-        # shield_memory: the exploring and the evaluating episodes interleave, so one memory each
-        self.visits = {"explore": Visits(), "greedy": Visits()} if cfg.shield_memory else {}
+        # shield_memory: exploring, evaluating (and demonstrated) episodes interleave, so one memory each
+        self.visits = {s: Visits() for s in ("explore", "greedy", "demo")} if cfg.shield_memory else {}
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
         actor = build_actor(cfg, obs_dim, gens.torch, shield)
         features = build_features(cfg, obs_dim, shield)
@@ -132,9 +132,12 @@ class HaDMCAgent:
             policy_delay=cfg.policy_delay,
             target_noise=cfg.target_noise,
             target_noise_clip=cfg.target_noise_clip,
+            bc_alpha=cfg.bc_alpha,
         )
         self.td3 = TD3(actor, critic, hp, gens.torch, device)
         self.latent_dim = cfg.kappa1 + cfg.x_dim
+        self.demonstrations: ReplayBuffer | None = None
+        """The demonstrated transitions of ``cfg.demonstrations`` (set by the trainer), or None."""
 
     @torch.no_grad()
     def latent(self, obs: np.ndarray) -> np.ndarray:
@@ -179,7 +182,12 @@ class HaDMCAgent:
         return self.to_env_action(self.latent(obs), mask, obs)
 
     def update(self, replay: ReplayBuffer) -> dict[str, float]:
-        return self.td3.update(replay.sample(self.cfg.batch_size, self.gens.numpy, self.device))
+        """One TD3 step on a replay batch (and, with demonstrations, a batch of them beside it)."""
+        batch = replay.sample(self.cfg.batch_size, self.gens.numpy, self.device)
+        if self.demonstrations is None:
+            return self.td3.update(batch)
+        demo = self.demonstrations.sample(self.cfg.demo_batch_size, self.gens.numpy, self.device)
+        return self.td3.update(batch, demo)
 
     def state_dict(self) -> dict[str, Any]:
         return {"td3": self.td3.state_dict(), "decoder": self.decoder.state_dict()}

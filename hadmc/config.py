@@ -115,6 +115,17 @@ class HaDMCConfig:
     from the observation (per charging point: flight to it and from it to the next target, the
     charger's travel to it; for the next target: flight to it, on to a charging point, GRD's spare
     energy test; ``hadmc.features``). Off by default (the raw observation only)."""
+    demonstrations: str = ""
+    """Learner-side, not the paper's: before policy training, this non-learned scheduler plays one
+    episode on each training deployment through the decoder (``hadmc.demonstrations``); TD3 then
+    samples ``demo_batch_size`` of those transitions beside each replay batch (critic on both,
+    TD3+BC's cloning term in the actor's loss). Their stages count against ``total_steps``. "" (none)
+    or ``GRD-ED``."""
+    demo_batch_size: int = 64
+    """Demonstrated transitions per TD3 update (with ``demonstrations``)."""
+    bc_alpha: float = 2.5
+    """TD3+BC's alpha (with ``demonstrations``): weight of the normalised Q term against the
+    behaviour-cloning term (larger: less cloning)."""
     random_action_prob: float = 0.0
     """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
     drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
@@ -136,6 +147,7 @@ class HaDMCConfig:
             "eval_deployments",
             "checkpoint_every",
             "n_step",
+            "demo_batch_size",
         )
         for name in positive_ints:
             value = getattr(self, name)
@@ -163,7 +175,7 @@ class HaDMCConfig:
         for name in ("alpha1", "alpha2"):
             if not 0 < getattr(self, name) < 1:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1) (the paper's range).")
-        for name in ("exploration_noise", "target_noise", "target_noise_clip"):
+        for name in ("exploration_noise", "target_noise", "target_noise_clip", "bc_alpha"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:
@@ -177,6 +189,8 @@ class HaDMCConfig:
         check_learned_reward(self.reward_scale, self.progress_reward)
         if self.shield_memory and not self.shield:
             raise ConfigError("shield_memory (True) needs shield (False); set shield=True as well.")
+        if self.demonstrations not in ("", "GRD-ED"):  # hadmc.demonstrations.DEMONSTRATORS
+            raise ConfigError(f"demonstrations ({self.demonstrations!r}) must be '' (none) or 'GRD-ED'.")
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

@@ -144,6 +144,19 @@ class ActionDecoder(nn.Module):
     def x_to_code(self, x: torch.Tensor) -> torch.Tensor:
         return self.latent_low + (x + 1.0) * 0.5 * (self.latent_high - self.latent_low)
 
+    @torch.no_grad()
+    def latent_of(self, a_dis: int, u: float) -> np.ndarray:
+        """A latent [z, x] that stands for the joint action (a_dis, u): z = tanh(q[a_dis]) and x the
+        encoder's code of (a_emb, u) in the box x maps onto (clipped to it); u itself without an AAE."""
+        z = self.codes_np()[a_dis].astype(np.float32)
+        if self.aae is None:
+            return np.concatenate([z, np.array([u], dtype=np.float32)])
+        device = self.latent_low.device
+        emb = self.table(torch.tensor([a_dis], device=device))
+        h = self.aae.encode(emb, torch.tensor([[u]], dtype=torch.float32, device=device))[0]
+        x = 2.0 * (h - self.latent_low) / (self.latent_high - self.latent_low) - 1.0
+        return np.concatenate([z, x.clamp(-1.0, 1.0).cpu().numpy().astype(np.float32)])
+
     def continuous(self, x: torch.Tensor) -> torch.Tensor:
         """u for a batch of x (B, kappa2) -> (B,), clipped to [-1, 1]."""
         if self.aae is None:

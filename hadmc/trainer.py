@@ -28,6 +28,7 @@ from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from hadmc.agent import HaDMCAgent
 from hadmc.config import HaDMCConfig
+from hadmc.demonstrations import collect_demonstrations, demonstration_capacity
 from hadmc.policy import save_policy
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
 from hadmc.shield import Shield
@@ -108,6 +109,7 @@ def train_hadmc(
                 "config": cfg.to_dict(),
                 "agent": agent.state_dict(),
                 "replay": replay.state_dict(),
+                "demonstrations": None if demos is None else demos.state_dict(),
                 "generators": gens.state_dict(),
                 "loop": loop_state,
             },
@@ -126,22 +128,32 @@ def train_hadmc(
             {"step": loop.state.steps, "seed": seed, **scalars},
         )
 
+    demos: ReplayBuffer | None = None
     if saved is None:
         if cfg.uses_aae:
             _pretrain_decoder(agent, env, cfg, gens, dev, out, seed)
-        loop = OffPolicyLoop(
-            env, agent, replay, loop_cfg, gens, RunLogger(out), eval_deps, save_run, save_best, seed
-        )
+        logger = RunLogger(out)
+        if cfg.demonstrations:
+            demos, scalars = collect_demonstrations(cfg.demonstrations, agent, env, train_deps, loop_cfg)
+            logger.log(0, scalars)
+        agent.demonstrations = demos
+        loop_cfg = _minus_demonstrated(loop_cfg, demos)
+        loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
         save_run(loop.state_dict())  # the decoder phase is never redone after this point
     else:
         agent.load_state_dict(saved["agent"])
         replay.load_state_dict(saved["replay"])
+        if cfg.demonstrations:
+            demos = ReplayBuffer(demonstration_capacity(train_deps), obs_dim, agent.latent_dim)
+            demos.load_state_dict(saved["demonstrations"])
+        agent.demonstrations = demos
+        loop_cfg = _minus_demonstrated(loop_cfg, demos)
         gens.load_state_dict(saved["generators"])
         logger = RunLogger(out, resume_step=int(saved["loop"]["counters"]["steps"]))
         loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
         loop.load_state_dict(saved["loop"])
     try:
-        state = loop.run(progress=progress) if loop.state.steps < cfg.total_steps else loop.state
+        state = loop.run(progress=progress) if loop.state.steps < loop_cfg.total_steps else loop.state
     finally:
         loop.logger.close()
     if not (out / "policy.pt").exists():  # every evaluation scored below the initial best of -1 (impossible)
@@ -158,6 +170,18 @@ def train_hadmc(
         {"step": state.steps, "seed": seed},
     )
     return TrainResult(out / "policy.pt", state)
+
+
+def _minus_demonstrated(loop_cfg: LoopConfig, demos: ReplayBuffer | None) -> LoopConfig:
+    """The policy phase's length: the budget less the env steps the demonstrations took (one per
+    stored transition, whatever ``n_step``), so that a run with them costs the same env steps."""
+    if demos is None:
+        return loop_cfg
+    if len(demos) >= loop_cfg.total_steps:
+        raise ConfigError(
+            f"total_steps ({loop_cfg.total_steps}) must exceed the {len(demos)} env steps of the demonstrations."
+        )
+    return dataclasses.replace(loop_cfg, total_steps=loop_cfg.total_steps - len(demos))
 
 
 def _pretrain_decoder(

@@ -54,6 +54,33 @@ def check_learned_reward(reward_scale: Any, progress_reward: Any) -> None:
             raise ConfigError(f"{name} ({value!r}) must be a finite number {'> 0' if positive else '>= 0'}.")
 
 
+def step_and_store(
+    env: JointEnv,
+    cfg: LoopConfig,
+    writer: NStepWriter,
+    obs: np.ndarray,
+    env_action: tuple[int, np.ndarray],
+    stored: np.ndarray,
+) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+    """Step ``env`` and write the learner's transition (``stored`` as its action, the reward with
+    every learner-side option of ``cfg``); returns the env's step as is."""
+    done_before = env.sim.done
+    phi_before = objective_potential(env) if cfg.potential_shaping else 0.0
+    next_obs, reward, term, trunc, info = env.step(env_action)
+    progress = cfg.progress_reward * (env.sim.done - done_before) / env.n
+    as_failure = trunc and not term and cfg.truncation_as_failure
+    learned = reward + (truncation_penalty(env) if as_failure else 0.0)
+    if cfg.potential_shaping:
+        terminal = term or as_failure
+        learned += (0.0 if terminal else cfg.gamma * objective_potential(env)) - phi_before
+    learned = cfg.reward_scale * learned + progress
+    if as_failure:
+        writer.add(obs, stored, learned, next_obs, True, True)
+    else:
+        writer.add(obs, stored, learned, next_obs, term, term or trunc)
+    return next_obs, reward, term, trunc, info
+
+
 class OffPolicyAgent(Protocol):
     """What the loop needs from an algorithm."""
 
@@ -208,20 +235,9 @@ class OffPolicyLoop:
         bar = tqdm(total=cfg.total_steps, initial=st.steps, disable=not progress, unit="step", smoothing=0.1)
         while st.steps < cfg.total_steps:
             env_action, stored = self.agent.explore(obs, info["action_mask"])
-            done_before = self.env.sim.done
-            phi_before = objective_potential(self.env) if cfg.potential_shaping else 0.0
-            next_obs, reward, term, trunc, info = self.env.step(env_action)
-            progress = cfg.progress_reward * (self.env.sim.done - done_before) / self.env.n
-            as_failure = trunc and not term and cfg.truncation_as_failure
-            learned = reward + (truncation_penalty(self.env) if as_failure else 0.0)
-            if cfg.potential_shaping:
-                terminal = term or as_failure
-                learned += (0.0 if terminal else cfg.gamma * objective_potential(self.env)) - phi_before
-            learned = cfg.reward_scale * learned + progress
-            if as_failure:
-                self.writer.add(obs, stored, learned, next_obs, True, True)
-            else:
-                self.writer.add(obs, stored, learned, next_obs, term, term or trunc)
+            next_obs, reward, term, trunc, info = step_and_store(
+                self.env, cfg, self.writer, obs, env_action, stored
+            )
             obs = next_obs
             st.steps += 1
             ep_return += reward

@@ -116,6 +116,11 @@ class NStepWriter:
             while self.pending:
                 self._write_first(next_obs, done)
 
+    def flush(self, next_obs: np.ndarray) -> None:
+        """End the episode here without a termination: the pending stages bootstrap from ``next_obs``."""
+        while self.pending:
+            self._write_first(next_obs, False)
+
     def _write_first(self, next_obs: np.ndarray, done: bool) -> None:
         k = len(self.pending)
         ret = sum(self.gamma**i * r for i, (_, _, r) in enumerate(self.pending))

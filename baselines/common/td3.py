@@ -5,6 +5,11 @@ latent vectors z and x concatenated). Per ``update``: one critic step on the cli
 double-Q target with clipped Gaussian target-policy smoothing; every ``policy_delay``
 critic steps, one actor step and a soft update of all three target networks. Adam runs fused
 (one kernel for all parameters; several times faster than the per-tensor loop on CPU).
+
+With a batch of demonstrations besides the replay's (``update(batch, demo)``), the critic
+learns from both (DDPGfD, Vecerik et al. 2017) and the actor's loss is TD3+BC's (Fujimoto and
+Gu, 2021): -lambda Q(s, pi(s)) over both plus the squared error of pi to the demonstrated
+actions, lambda = bc_alpha / mean |Q|.
 """
 
 from __future__ import annotations
@@ -39,6 +44,9 @@ class TD3Hyperparameters:
     """Std of the Gaussian noise added to the target actor's action."""
     target_noise_clip: float
     """That noise is clipped to [-clip, clip] before it is added."""
+    bc_alpha: float = 2.5
+    """TD3+BC's alpha, used only when ``update`` gets demonstrations: the Q term's weight relative
+    to the behaviour-cloning term, after Q is normalised by its mean magnitude (larger: less cloning)."""
 
     def __post_init__(self) -> None:
         for name in ("actor_lr", "critic_lr", "tau"):
@@ -53,7 +61,7 @@ class TD3Hyperparameters:
             or self.policy_delay < 1
         ):
             raise ConfigError(f"policy_delay ({self.policy_delay!r}) must be an integer >= 1.")
-        for name in ("target_noise", "target_noise_clip"):
+        for name in ("target_noise", "target_noise_clip", "bc_alpha"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
 
@@ -80,13 +88,20 @@ class TD3:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.critic_lr, fused=True)
         self.critic_updates = 0
         self.last_actor_loss = float("nan")
+        self.last_bc_loss = float("nan")
 
     def _target_noise(self, like: torch.Tensor) -> torch.Tensor:
         noise = torch.randn(like.shape, generator=self.generator).to(self.device) * self.hp.target_noise
         return noise.clamp(-self.hp.target_noise_clip, self.hp.target_noise_clip)
 
-    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
-        """One critic step (and an actor step every ``policy_delay``); losses under ``losses/``."""
+    def update(
+        self, batch: dict[str, torch.Tensor], demo: dict[str, torch.Tensor] | None = None
+    ) -> dict[str, float]:
+        """One critic step (and an actor step every ``policy_delay``); losses under ``losses/``.
+
+        ``demo``: a batch of demonstrated transitions (same keys), or None for plain TD3."""
+        if demo is not None:
+            batch = {k: torch.cat([v, demo[k]]) for k, v in batch.items()}
         obs, action, next_obs = batch["obs"], batch["action"], batch["next_obs"]
         with torch.no_grad():
             next_action = self.actor_target(next_obs)
@@ -101,7 +116,16 @@ class TD3:
         self.critic_updates += 1
         out = {"losses/critic": critic_loss.item(), "losses/q1_mean": q1.mean().item()}
         if self.critic_updates % self.hp.policy_delay == 0:
-            actor_loss = -self.critic.q1_value(obs, self.actor(obs)).mean()
+            pi = self.actor(obs)
+            q = self.critic.q1_value(obs, pi)
+            if demo is None:
+                actor_loss = -q.mean()
+            else:
+                n_demo = demo["obs"].shape[0]
+                bc = F.mse_loss(pi[-n_demo:], action[-n_demo:])
+                lam = self.hp.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
+                actor_loss = -lam * q.mean() + bc
+                self.last_bc_loss = bc.item()
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()
@@ -109,6 +133,8 @@ class TD3:
             soft_update(self.actor_target, self.actor, self.hp.tau)
             soft_update(self.critic_target, self.critic, self.hp.tau)
         out["losses/actor"] = self.last_actor_loss
+        if demo is not None:
+            out["losses/behaviour_cloning"] = self.last_bc_loss
         return out
 
     def state_dict(self) -> dict[str, Any]:
@@ -121,6 +147,7 @@ class TD3:
             "critic_opt": self.critic_opt.state_dict(),
             "critic_updates": self.critic_updates,
             "last_actor_loss": self.last_actor_loss,
+            "last_bc_loss": self.last_bc_loss,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -132,6 +159,7 @@ class TD3:
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.critic_updates = int(state["critic_updates"])
         self.last_actor_loss = float(state["last_actor_loss"])
+        self.last_bc_loss = float(state.get("last_bc_loss", float("nan")))  # absent before demonstrations
 
 
 @torch.no_grad()
