@@ -115,6 +115,11 @@ class HaDMCConfig:
     from the observation (per charging point: flight to it and from it to the next target, the
     charger's travel to it; for the next target: flight to it, on to a charging point, GRD's spare
     energy test; ``hadmc.features``). Off by default (the raw observation only)."""
+    freeze_table: bool = False
+    """Learner-side, not the paper's: pre-training's L1 leaves the embedding table out, so its rows
+    stay at their N(0, 1)-clipped init (the paper's L1 pulls some rows within ~0.01 of each other,
+    below the exploration noise); the AAE is trained as before, its discriminator still conditioned
+    on (a_emb, s). What ``experiments/frozen_table.py`` measured, as an option. Off by default."""
     demonstrations: str = ""
     """Learner-side, not the paper's: before policy training, this non-learned scheduler plays one
     episode on each training deployment through the decoder (``hadmc.demonstrations``); TD3 then

@@ -66,7 +66,7 @@ class DecoderTrainer:
         self.decoder, self.cfg, self.generator, self.device = decoder, cfg, generator, device
         aae = decoder.aae
         recon_params = list(aae.encoder.parameters()) + list(aae.decoder.parameters())
-        if cfg.mutual_learning:
+        if cfg.mutual_learning and not cfg.freeze_table:
             recon_params += list(decoder.table.parameters())
         self.recon_opt = torch.optim.Adam(recon_params, lr=cfg.decoder_lr, fused=True)
         self.disc_opt = torch.optim.Adam(aae.discriminator.parameters(), lr=cfg.decoder_lr, fused=True)
