@@ -168,10 +168,16 @@ def test_random_transitions_are_valid_uniform_actions() -> None:
             break
 
 
-@pytest.mark.parametrize("variant", ["full", "no_ml"])
+@pytest.mark.parametrize("variant", ["full", "no_ml", "frozen"])
 def test_pretraining_learns_and_mutual_learning_moves_the_table(variant: str) -> None:
     _, data = _data()
-    cfg = HaDMCConfig(variant=variant, decoder_hidden=(64, 64), pretrain_batch_size=256)
+    frozen = variant == "frozen"  # full HaDMC with the learner option freeze_table
+    cfg = HaDMCConfig(
+        variant="full" if frozen else variant,
+        decoder_hidden=(64, 64),
+        pretrain_batch_size=256,
+        freeze_table=frozen,
+    )
     gens = make_generators(0)
     dec = build_decoder(cfg, 78, 4, gens.torch)
     table0 = dec.table.weight.detach().clone()
