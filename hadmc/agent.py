@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -138,6 +139,11 @@ class HaDMCAgent:
         self.latent_dim = cfg.kappa1 + cfg.x_dim
         self.demonstrations: ReplayBuffer | None = None
         """The demonstrated transitions of ``cfg.demonstrations`` (set by the trainer), or None."""
+        self.labeller: Callable[[], tuple[int, float] | None] | None = None
+        """``cfg.demo_labels``: the demonstrator's joint action in the training env's current state
+        (set by the trainer), or None."""
+        self.labels = ReplayBuffer(cfg.buffer_size, obs_dim, self.latent_dim) if cfg.demo_labels else None
+        """The explored states with the demonstrator's latent action (only obs and action are used)."""
 
     @torch.no_grad()
     def latent(self, obs: np.ndarray) -> np.ndarray:
@@ -174,6 +180,12 @@ class HaDMCAgent:
             latent = np.concatenate([z, x]).astype(np.float32)
         else:
             latent = self.latent(obs)
+        if self.labels is not None and self.labeller is not None:
+            label = self.labeller()
+            if label is not None:
+                a_dis, time = label
+                demonstrated = self.decoder.latent_of(a_dis, self.ranges.to_unit(a_dis, time))
+                self.labels.add(obs, demonstrated, 0.0, obs, 0.0)
         noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
         latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
         return self.to_env_action(latent, mask, obs, "explore"), latent
@@ -187,7 +199,10 @@ class HaDMCAgent:
         if self.demonstrations is None:
             return self.td3.update(batch)
         demo = self.demonstrations.sample(self.cfg.demo_batch_size, self.gens.numpy, self.device)
-        return self.td3.update(batch, demo)
+        clone = None
+        if self.labels is not None and len(self.labels) > 0:
+            clone = self.labels.sample(self.cfg.demo_batch_size, self.gens.numpy, self.device)
+        return self.td3.update(batch, demo, clone)
 
     def state_dict(self) -> dict[str, Any]:
         return {"td3": self.td3.state_dict(), "decoder": self.decoder.state_dict()}

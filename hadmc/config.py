@@ -126,6 +126,11 @@ class HaDMCConfig:
     samples ``demo_batch_size`` of those transitions beside each replay batch (critic on both,
     TD3+BC's cloning term in the actor's loss). Their stages count against ``total_steps``. "" (none)
     or ``GRD-ED``."""
+    demo_labels: bool = False
+    """Learner-side, not the paper's; needs ``demonstrations``: every state the agent explores is
+    also labelled with the demonstrator's action there (it reads the training env's simulator) and
+    kept (a ring of ``buffer_size``) for the cloning term only, as DAgger (Ross et al., 2011) does,
+    so that cloning also covers the states the learner's own mistakes lead to. Off by default."""
     demo_batch_size: int = 64
     """Demonstrated transitions per TD3 update (with ``demonstrations``)."""
     bc_alpha: float = 2.5
@@ -196,6 +201,10 @@ class HaDMCConfig:
             raise ConfigError("shield_memory (True) needs shield (False); set shield=True as well.")
         if self.demonstrations not in ("", "GRD-ED"):  # hadmc.demonstrations.DEMONSTRATORS
             raise ConfigError(f"demonstrations ({self.demonstrations!r}) must be '' (none) or 'GRD-ED'.")
+        if self.demo_labels and not self.demonstrations:
+            raise ConfigError(
+                "demo_labels (True) needs demonstrations (''); set demonstrations='GRD-ED' as well."
+            )
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

@@ -28,7 +28,7 @@ from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from hadmc.agent import HaDMCAgent
 from hadmc.config import HaDMCConfig
-from hadmc.demonstrations import collect_demonstrations, demonstration_capacity
+from hadmc.demonstrations import DEMONSTRATORS, collect_demonstrations, demonstration_capacity
 from hadmc.policy import save_policy
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
 from hadmc.shield import Shield
@@ -110,6 +110,7 @@ def train_hadmc(
                 "agent": agent.state_dict(),
                 "replay": replay.state_dict(),
                 "demonstrations": None if demos is None else demos.state_dict(),
+                "labels": None if agent.labels is None else agent.labels.state_dict(),
                 "generators": gens.state_dict(),
                 "loop": loop_state,
             },
@@ -129,6 +130,8 @@ def train_hadmc(
         )
 
     demos: ReplayBuffer | None = None
+    if cfg.demo_labels:
+        agent.labeller = lambda: DEMONSTRATORS[cfg.demonstrations](env.sim)
     if saved is None:
         if cfg.uses_aae:
             _pretrain_decoder(agent, env, cfg, gens, dev, out, seed)
@@ -146,6 +149,8 @@ def train_hadmc(
         if cfg.demonstrations:
             demos = ReplayBuffer(demonstration_capacity(train_deps), obs_dim, agent.latent_dim)
             demos.load_state_dict(saved["demonstrations"])
+        if agent.labels is not None:
+            agent.labels.load_state_dict(saved["labels"])
         agent.demonstrations = demos
         loop_cfg = _minus_demonstrated(loop_cfg, demos)
         gens.load_state_dict(saved["generators"])

@@ -21,7 +21,7 @@ from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from hadmc.agent import HaDMCAgent
 from hadmc.config import HaDMCConfig
-from hadmc.demonstrations import collect_demonstrations
+from hadmc.demonstrations import DEMONSTRATORS, collect_demonstrations
 from hadmc.policy import HaDMCPolicy
 from hadmc.shield import Shield
 from hadmc.trainer import train_hadmc
@@ -43,6 +43,8 @@ def test_options_are_off_by_default_and_validated() -> None:
         HaDMCConfig(demo_batch_size=0)
     with pytest.raises(ConfigError, match=r"bc_alpha \(-1\.0\)"):
         HaDMCConfig(bc_alpha=-1.0)
+    with pytest.raises(ConfigError, match="demo_labels"):
+        HaDMCConfig(demo_labels=True)
     with pytest.raises(ConfigError, match="bc_alpha"):
         TD3Hyperparameters(1e-3, 1e-3, 0.99, 5e-3, 2, 0.2, 0.5, bc_alpha=-0.1)
 
@@ -126,9 +128,18 @@ def test_td3_with_demonstrations_clones_them() -> None:
     assert "losses/behaviour_cloning" not in td3.update(replay)
 
 
-def test_a_run_with_demonstrations_spends_the_budget_and_resumes_exactly(tmp_path, monkeypatch) -> None:
+@pytest.mark.parametrize("labels", [False, True])
+def test_a_run_with_demonstrations_spends_the_budget_and_resumes_exactly(
+    tmp_path, monkeypatch, labels
+) -> None:
     cfg = HaDMCConfig(
-        shield=True, reward="sparse", reward_scale=1000.0, demonstrations="GRD-ED", total_steps=3000, **TINY
+        demo_labels=labels,
+        shield=True,
+        reward="sparse",
+        reward_scale=1000.0,
+        demonstrations="GRD-ED",
+        total_steps=3000,
+        **TINY,
     )
     reference = train_hadmc("SA1", cfg, 0, tmp_path / "ref", device="cpu", progress=False)
     rows = list(csv.reader(open(tmp_path / "ref" / "metrics.csv")))[1:]
@@ -155,6 +166,33 @@ def test_a_run_with_demonstrations_spends_the_budget_and_resumes_exactly(tmp_pat
     assert all(torch.equal(ours[k], theirs[k]) for k in ours)
     with pytest.raises(CheckpointError, match="demonstrations"):
         train_hadmc(
-            "SA1", HaDMCConfig(**{**cfg.to_dict(), "demonstrations": ""}), 0, tmp_path / "run",
+            "SA1", HaDMCConfig(**{**cfg.to_dict(), "demonstrations": "", "demo_labels": False}), 0, tmp_path / "run",
             device="cpu", resume=True, progress=False,
+        )  # fmt: skip
+
+
+def test_demo_labels_are_the_demonstrators_actions_in_the_explored_states() -> None:
+    agent, env, _ = _agent("no_aae")
+    agent = HaDMCAgent(
+        HaDMCConfig(**{**agent.cfg.to_dict(), "demonstrations": "GRD-ED", "demo_labels": True}),
+        env.observation_space.shape[0], agent.ranges, make_generators(0), torch.device("cpu"), agent.shield,
+    )  # fmt: skip
+    expected = []
+
+    def labeller():  # noqa: ANN202
+        label = DEMONSTRATORS["GRD-ED"](env.sim)
+        expected.append(label)
+        return label
+
+    agent.labeller = labeller
+    obs, info = env.reset(seed=3)
+    for _ in range(30):
+        env_action, _ = agent.explore(obs, info["action_mask"])
+        obs, _, term, trunc, info = env.step(env_action)
+        if term or trunc:
+            obs, info = env.reset()
+    assert len(agent.labels) == 30 == len(expected) and None not in expected
+    for row, (a_dis, time) in zip(agent.labels.action[:30], expected, strict=True):
+        assert agent.decoder.decode_one(row, None, agent.cfg.kappa1) == (
+            a_dis, pytest.approx(agent.ranges.to_unit(a_dis, time), abs=1e-6)
         )  # fmt: skip

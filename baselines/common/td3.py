@@ -95,11 +95,16 @@ class TD3:
         return noise.clamp(-self.hp.target_noise_clip, self.hp.target_noise_clip)
 
     def update(
-        self, batch: dict[str, torch.Tensor], demo: dict[str, torch.Tensor] | None = None
+        self,
+        batch: dict[str, torch.Tensor],
+        demo: dict[str, torch.Tensor] | None = None,
+        clone: dict[str, torch.Tensor] | None = None,
     ) -> dict[str, float]:
         """One critic step (and an actor step every ``policy_delay``); losses under ``losses/``.
 
-        ``demo``: a batch of demonstrated transitions (same keys), or None for plain TD3."""
+        ``demo``: a batch of demonstrated transitions (same keys), or None for plain TD3.
+        ``clone``: with ``demo``, more (``obs``, ``action``) pairs for the cloning term only (states
+        the learner itself visited, labelled with the demonstrator's action: DAgger's data)."""
         if demo is not None:
             batch = {k: torch.cat([v, demo[k]]) for k, v in batch.items()}
         obs, action, next_obs = batch["obs"], batch["action"], batch["next_obs"]
@@ -122,7 +127,11 @@ class TD3:
                 actor_loss = -q.mean()
             else:
                 n_demo = demo["obs"].shape[0]
-                bc = F.mse_loss(pi[-n_demo:], action[-n_demo:])
+                cloned, wanted = pi[-n_demo:], action[-n_demo:]
+                if clone is not None:
+                    cloned = torch.cat([cloned, self.actor(clone["obs"])])
+                    wanted = torch.cat([wanted, clone["action"]])
+                bc = F.mse_loss(cloned, wanted)
                 lam = self.hp.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
                 actor_loss = -lam * q.mean() + bc
                 self.last_bc_loss = bc.item()
