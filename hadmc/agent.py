@@ -83,7 +83,12 @@ def build_features(cfg: HaDMCConfig, obs_dim: int, constants: Shield | None) -> 
             "config decision_features (True) needs the deployment's constants (a hadmc.shield.Shield); got None."
         )
     return DecisionFeatures(
-        obs_dim, constants.m, constants.area_size, constants.capacity, constants.tau_scale
+        obs_dim,
+        constants.m,
+        constants.area_size,
+        constants.capacity,
+        constants.tau_scale,
+        cfg.lookahead_features,
     )
 
 

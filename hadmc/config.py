@@ -136,6 +136,11 @@ class HaDMCConfig:
     bc_alpha: float = 2.5
     """TD3+BC's alpha (with ``demonstrations``): weight of the normalised Q term against the
     behaviour-cloning term (larger: less cloning)."""
+    lookahead_features: bool = False
+    """Learner-side, not the paper's; needs ``decision_features``: the features also say where the
+    drone's energy next runs short if it observes on, each PoI for tau_max (the nearest charging
+    point of the first PoI GRD's test fails at, one-hot, and how many PoIs until then;
+    ``hadmc.features``): the point to send the charger ahead to. Off by default."""
     random_action_prob: float = 0.0
     """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
     drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
@@ -201,6 +206,10 @@ class HaDMCConfig:
             raise ConfigError("shield_memory (True) needs shield (False); set shield=True as well.")
         if self.demonstrations not in ("", "GRD-ED"):  # hadmc.demonstrations.DEMONSTRATORS
             raise ConfigError(f"demonstrations ({self.demonstrations!r}) must be '' (none) or 'GRD-ED'.")
+        if self.lookahead_features and not self.decision_features:
+            raise ConfigError(
+                "lookahead_features (True) needs decision_features (False); set decision_features=True as well."
+            )
         if self.demo_labels and not self.demonstrations:
             raise ConfigError(
                 "demo_labels (True) needs demonstrations (''); set demonstrations='GRD-ED' as well."

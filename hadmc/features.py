@@ -13,7 +13,15 @@ shield's rules use next to the raw observation (which is kept, so nothing is los
   flight energy from it to a charging point, the energy left after flying there, observing it for
   tau_max and flying to its nearest charging point (GRD's test; < 0: observing fully now cannot be
   survived without a charge first), and the flight energy from it to the target after it;
-- the charger's lead: how long it stays busy after the drone's clock, over a full charge's time.
+- the charger's lead: how long it stays busy after the drone's clock, over a full charge's time;
+- with ``lookahead``: where the drone's energy next runs short if it observes on from here, each
+  PoI for tau_max: the first PoI p_j (j > i) at which GRD's test (observe p_j for tau_max and still
+  reach its nearest charging point) fails, or the way home; as a one-hot over the charging points
+  of that PoI's nearest one (the depot for the way home; all zero when nothing runs short), and
+  the PoIs observed before that happens, over n. That point is where GRD next charges when its
+  rule 2 applies, and so where GRD-ED sends the charger ahead: a learned policy otherwise has to
+  predict the energy of several stages on to pre-position the charger
+  (``experiments/clone_grd_ed.py`` measured how rarely a cloned actor gets that target right).
 
 A learner option (``HaDMCConfig.decision_features``), not the paper's; parameter-free, batched in
 torch, so actor and critic compute it inside their forward pass and the replay buffer keeps raw
@@ -32,18 +40,27 @@ _CACHE: list[tuple[tuple, torch.Tensor, torch.Tensor]] = []
 """The last two (key, input, output) of any DecisionFeatures (see ``forward``)."""
 
 
-def feature_size(m: int) -> int:
-    return 4 * m + 5
+def feature_size(m: int, lookahead: bool = False) -> int:
+    return 4 * m + 5 + (m + 1 if lookahead else 0)
 
 
 class DecisionFeatures(nn.Module):
-    """obs (B, obs_dim) -> [obs, features] (B, obs_dim + 4 m + 5)."""
+    """obs (B, obs_dim) -> [obs, features] (B, obs_dim + feature_size(m, lookahead))."""
 
-    def __init__(self, obs_dim: int, m: int, area_size: float, capacity: float, tau_scale: float) -> None:
+    def __init__(
+        self,
+        obs_dim: int,
+        m: int,
+        area_size: float,
+        capacity: float,
+        tau_scale: float,
+        lookahead: bool = False,
+    ) -> None:
         super().__init__()
         self.n = poi_count(obs_dim, m)
         self.m, self.area, self.capacity, self.tau_scale = m, area_size, capacity, tau_scale
-        self.out_dim = obs_dim + feature_size(m)
+        self.lookahead = lookahead
+        self.out_dim = obs_dim + feature_size(m, lookahead)
         self.poi0 = DRONE_SIZE + CHARGER_SIZE
         self.cp0 = self.poi0 + POI_SIZE * self.n
 
@@ -51,7 +68,16 @@ class DecisionFeatures(nn.Module):
         # one TD3 update feeds the same two batches (obs, next_obs) to up to five networks, each with
         # its own copy of this module: compute each batch once (the cache holds the inputs, so their
         # ids stay unique; ``_version`` changes if a batch is written in place)
-        key = (id(obs), obs._version, self.n, self.m, self.area, self.capacity, self.tau_scale)
+        key = (
+            id(obs),
+            obs._version,
+            self.n,
+            self.m,
+            self.area,
+            self.capacity,
+            self.tau_scale,
+            self.lookahead,
+        )
         for entry_key, _, out in _CACHE:
             if entry_key == key:
                 return out
@@ -88,14 +114,64 @@ class DecisionFeatures(nn.Module):
         spare = energy / cap - to_target - gamma_o * tau_max / cap - target_to_cp
         onward = torch.linalg.norm(after_xy - target, dim=-1) * flight / cap
         lead = obs[:, DRONE_SIZE + 3] * C.TIME_SCALE_PER_POI * (n + 1) / full_charge
-        features = torch.cat(
-            [
-                to_cp,
-                cp_to_target,
-                charger_to_cp,
-                energy.unsqueeze(1) / cap - to_cp,
-                torch.stack([to_target, target_to_cp, spare, onward, lead], dim=1),
-            ],
-            dim=1,
+        parts = [
+            to_cp,
+            cp_to_target,
+            charger_to_cp,
+            energy.unsqueeze(1) / cap - to_cp,
+            torch.stack([to_target, target_to_cp, spare, onward, lead], dim=1),
+        ]
+        if self.lookahead:
+            parts.extend(self._shortfall(here, energy, done, flight, gamma_o, pois, cps))
+        return torch.cat([obs, torch.cat(parts, dim=1).to(obs.dtype)], dim=1)
+
+    def _shortfall(
+        self,
+        here: torch.Tensor,
+        energy: torch.Tensor,
+        done: torch.Tensor,
+        flight: torch.Tensor,
+        gamma_o: torch.Tensor,
+        pois: torch.Tensor,
+        cps: torch.Tensor,
+    ) -> list[torch.Tensor]:
+        """The ``lookahead`` features: [one-hot (B, m) of the charging point, PoIs before (B, 1)].
+
+        Observing on from here, each PoI for tau_max: at the first target whose test fails (GRD's
+        rule 1: observe p_j and still reach its nearest charging point; for the depot, reach it),
+        GRD charges at that target's nearest charging point if the drone can reach it from where it
+        then is (rule 2), else at the nearest one it can reach (rule 3)."""
+        n, m, a = self.n, self.m, self.area
+        xy, tau_max = pois[..., :2] * a, pois[..., 3] * self.tau_scale  # (B, n, 2), (B, n)
+        poi_cp = torch.linalg.norm(xy.unsqueeze(2) - cps.unsqueeze(1), dim=-1)  # (B, n, m)
+        nearest_dist, nearest = poi_cp.min(dim=2)  # ties to the lower index, as GRD's c*
+        index = torch.arange(n, device=xy.device).unsqueeze(0)
+        ahead = index >= done.unsqueeze(1)  # PoIs not yet observed
+        previous = torch.cat([xy[:, :1], xy[:, :-1]], dim=1)
+        previous = torch.where((index == done.unsqueeze(1)).unsqueeze(2), here.unsqueeze(1), previous)
+        cost = torch.linalg.norm(xy - previous, dim=-1) * flight.unsqueeze(1) + gamma_o.unsqueeze(1) * tau_max
+        cost = torch.where(ahead, cost, 0.0)
+        left = energy.unsqueeze(1) - torch.cumsum(cost, dim=1)  # energy after observing p_j
+        short = ahead & (left - nearest_dist * flight.unsqueeze(1) < 0.0)
+        any_short = short.any(dim=1)
+        rows = torch.arange(xy.shape[0], device=xy.device)
+        first = torch.where(any_short, short.float().argmax(dim=1), torch.full_like(done, n))
+        j = first.clamp(max=n - 1)
+        # where the drone stands when the test fails, its energy then, and the point rule 2 wants
+        at_home_leg = ~any_short
+        observed_all = done >= n
+        last = torch.where(observed_all.unsqueeze(1), here, xy[:, n - 1])
+        stand = torch.where(at_home_leg.unsqueeze(1), last, previous[rows, j])
+        spare = torch.where(
+            at_home_leg, torch.where(observed_all, energy, left[:, n - 1]), left[rows, j] + cost[rows, j]
         )
-        return torch.cat([obs, features.to(obs.dtype)], dim=1)
+        wanted = torch.where(at_home_leg, 0, nearest[rows, j])
+        to_cps = torch.linalg.norm(cps - stand.unsqueeze(1), dim=-1)  # (B, m)
+        reachable = (to_cps * flight.unsqueeze(1) <= spare.unsqueeze(1)) & (to_cps > 1e-6)
+        home_short = at_home_leg & (to_cps[:, 0] * flight > spare)
+        rule2 = reachable[rows, wanted]
+        rule3 = torch.where(reachable, to_cps, torch.inf).argmin(dim=1)
+        point = torch.where(rule2, wanted, rule3)
+        charges = (any_short | home_short) & reachable.any(dim=1)
+        onehot = torch.nn.functional.one_hot(point, m).to(xy.dtype) * charges.unsqueeze(1).to(xy.dtype)
+        return [onehot, ((first - done).to(xy.dtype) / n).unsqueeze(1)]

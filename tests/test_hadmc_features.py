@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 import torch
 
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
-from baselines.grd import grd_decision
+from baselines.grd import grd_decision, grd_stage
+from baselines.grd_ed import early_dispatch_decision
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
@@ -90,3 +93,42 @@ def test_a_policy_file_with_decision_features_rebuilds_the_featured_actor(tmp_pa
     assert 0 <= a_dis < 2 * env.m and np.isfinite(time)
     in_dim = data["actor"]["trunk.0.weight"].shape[1]
     assert in_dim == obs.shape[0] + feature_size(env.m)
+
+
+@pytest.mark.parametrize("scenario", ["SA1", "SR1", "SA4", "SR4"])
+def test_lookahead_points_where_grd_ed_sends_the_charger(scenario: str) -> None:
+    """Along GRD-ED's episodes, whenever it observes, the look-ahead one-hot is the charging point it
+    sends the charger to (all zero exactly when the charger stays), and the count is the PoIs it
+    observes before that charge."""
+    deps = load_deployments(scenario, "test")[:10]
+    env = JointEnv(deployments=deps)
+    shield = Shield.from_params(env.m, deps[0].params)
+    assert HaDMCConfig().lookahead_features is False
+    with pytest.raises(ConfigError, match="lookahead_features"):
+        HaDMCConfig(lookahead_features=True)
+    observing = 0
+    for d in deps:
+        obs, _ = env.reset(options={"deployment": d})
+        features = DecisionFeatures(
+            obs.shape[0], env.m, shield.area_size, shield.capacity, shield.tau_scale, lookahead=True
+        )
+        assert features.out_dim == obs.shape[0] + feature_size(env.m, lookahead=True)
+        while not env.sim.finished:
+            decision = early_dispatch_decision(env.sim)
+            if decision is None:  # GRD gives up (SR1 has such deployments)
+                break
+            a, tau, ck, tau_c = grd_stage(env.sim, decision)
+            out = features(torch.as_tensor(obs).unsqueeze(0))[0, -(env.m + 1) :].numpy()
+            if a == 1 and env.sim.done < env.sim.n:
+                observing += 1
+                onehot, before = out[: env.m], out[-1] * env.sim.n
+                ahead = copy.deepcopy(env.sim)
+                while (step := grd_decision(ahead)) is not None and step[0] == 1 and not ahead.finished:
+                    ahead.step(*grd_stage(ahead, step))
+                if step is not None and step[0] == 0:  # GRD charges ahead: there, after that many PoIs
+                    assert onehot.argmax() == ck and onehot.sum() == 1.0, d.id
+                    assert before == pytest.approx(ahead.done - env.sim.done, abs=1e-4)
+                else:
+                    assert onehot.sum() == 0.0 and ck == env.sim.cp
+            obs, *_ = env.step((env.m * a + ck, np.array([tau if a == 1 else tau_c], np.float32)))
+    assert observing >= 9 * env.sim.n  # (nearly) every PoI of the 10 deployments was checked
