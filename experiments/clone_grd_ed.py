@@ -10,7 +10,7 @@ the drone's part (observe or charge), the whole joint action, and the charger's 
 observe (where GRD-ED's gain over GRD comes from: it sends the charger ahead to the next
 rendezvous, which depends on GRD's route several stages on).
 
-    python experiments/clone_grd_ed.py --scenario SA4 --steps 2000 [--lookahead]
+    python experiments/clone_grd_ed.py --scenario SA4 --steps 2000 [--lookahead] [--freeze-table]
 """
 
 from __future__ import annotations
@@ -71,6 +71,7 @@ def main() -> None:
     ap.add_argument("--steps", type=int, default=2000, help="regression steps (batch 256, Adam 1e-3)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--lookahead", action="store_true", help="with the lookahead_features option")
+    ap.add_argument("--freeze-table", action="store_true", help="with the freeze_table option")
     args = ap.parse_args()
     torch.set_num_threads(1)
     t0 = time.perf_counter()
@@ -81,6 +82,7 @@ def main() -> None:
         shield_memory=True,
         decision_features=True,
         lookahead_features=args.lookahead,
+        freeze_table=args.freeze_table,
         demonstrations="GRD-ED",
     )
     gens = make_generators(args.seed)
