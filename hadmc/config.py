@@ -135,7 +135,7 @@ class HaDMCConfig:
     """Demonstrated transitions per TD3 update (with ``demonstrations``)."""
     bc_alpha: float = 2.5
     """TD3+BC's alpha (with ``demonstrations``): weight of the normalised Q term against the
-    behaviour-cloning term (larger: less cloning)."""
+    behaviour-cloning term (larger: less cloning; 0: cloning only, the critic does not move the actor)."""
     lookahead_features: bool = False
     """Learner-side, not the paper's; needs ``decision_features``: the features also say where the
     drone's energy next runs short if it observes on, each PoI for tau_max (the nearest charging

@@ -79,7 +79,7 @@ class DecoderTrainer:
             raise RuntimeError("no AAE")
         con = u.unsqueeze(-1)
         emb = table(a_dis)
-        if not cfg.mutual_learning:
+        if not cfg.mutual_learning or cfg.freeze_table:
             emb = emb.detach()
         # (1) reconstruction: encoder, decoder (and the table through both a_emb's, with mutual learning).
         emb_hat, con_hat = aae.decode(aae.encode(emb, con))
