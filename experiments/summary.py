@@ -7,6 +7,12 @@ deployments), and the successes per seed. The experiments' runs are labelled wit
 name, so they are summarised here rather than stored on the leaderboard, where they would mix with it.
 
     python experiments/summary.py runs/frozen runs/reproduce/HaDMC/cpu
+    python experiments/summary.py runs/lookbc0/HaDMC --versus GRD
+
+``--versus NAME`` (GRD or GRD-ED) also replays that scheduler on the same deployments and prints,
+per scenario over all seeds' episodes, the ratio of the mean objectives, on how many episodes the
+runs score higher, and a 95% paired bootstrap interval (2,000 draws, seed 0) of the mean
+per-deployment difference.
 """
 
 from __future__ import annotations
@@ -16,18 +22,46 @@ import pathlib
 
 import numpy as np
 
+from drone_charger_marl.episodes import run_episode
 from drone_charger_marl.optima import optimal_objective
+from drone_charger_marl.standard_set import get_deployment
 from leaderboard.scores import stratified_bootstrap
 from leaderboard.submission import read_submission
 from leaderboard.verify import verify_submission
 
 
-def summarise(folder: pathlib.Path) -> None:
+def _schedulers() -> dict[str, type]:
+    from baselines.grd import GRDPolicy
+    from baselines.grd_ed import GRDEDPolicy
+
+    return {"GRD": GRDPolicy, "GRD-ED": GRDEDPolicy}
+
+
+def paired(episodes: list, versus: str) -> str:
+    """The runs' episodes against ``versus`` on the same deployments (see the module docstring)."""
+    policy = _schedulers()[versus]
+    ours = np.array([e.metrics["objective"] for e in episodes])
+    theirs = np.array(
+        [run_episode(policy(), get_deployment(e.deployment_id)).metrics["objective"] for e in episodes]
+    )
+    diff = ours - theirs
+    rng = np.random.default_rng(0)
+    draws = diff[rng.integers(0, len(diff), size=(2000, len(diff)))].mean(axis=1)
+    low, high = np.percentile(draws, [2.5, 97.5])
+    return (
+        f"vs {versus}: {ours.mean():.6f} / {theirs.mean():.6f} = {ours.mean() / theirs.mean():.3f}, "
+        f"higher on {int((diff > 0).sum())}/{len(diff)}, mean difference {diff.mean():+.6f} "
+        f"[{low:+.6f}, {high:+.6f}]"
+    )
+
+
+def summarise(folder: pathlib.Path, versus: str | None = None) -> None:
     """Fraction of the optimum per scenario over the seeds stored under ``folder``."""
     for scenario_dir in sorted(p for p in folder.iterdir() if p.is_dir()):
-        rows, successes = [], []
+        rows, successes, every = [], [], []
         for path in sorted(scenario_dir.glob("seed*/submission.json")):
             episodes = verify_submission(read_submission(path)).episodes
+            every.extend(episodes)
             rows.append([e.metrics["objective"] / optimal_objective(e.deployment_id) for e in episodes])
             successes.append(sum(bool(e.metrics["success"]) for e in episodes))
         if not rows:
@@ -37,13 +71,17 @@ def summarise(folder: pathlib.Path) -> None:
             f"{folder} {scenario_dir.name}: {mean.point:.3f} [{mean.low:.3f}, {mean.high:.3f}] "
             f"over {len(rows)} seeds, successes per seed {successes}"
         )
+        if versus is not None:
+            print(f"    {paired(every, versus)}")
 
 
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("folders", nargs="+", type=pathlib.Path)
-    for folder in p.parse_args().folders:
-        summarise(folder)
+    p.add_argument("--versus", choices=sorted(_schedulers()), help="also compare with this scheduler")
+    args = p.parse_args()
+    for folder in args.folders:
+        summarise(folder, args.versus)
 
 
 if __name__ == "__main__":
