@@ -22,6 +22,8 @@ import pathlib
 
 import numpy as np
 
+from baselines.grd import GRDPolicy
+from baselines.grd_ed import GRDEDPolicy
 from drone_charger_marl.episodes import run_episode
 from drone_charger_marl.optima import optimal_objective
 from drone_charger_marl.standard_set import get_deployment
@@ -29,17 +31,13 @@ from leaderboard.scores import stratified_bootstrap
 from leaderboard.submission import read_submission
 from leaderboard.verify import verify_submission
 
-
-def _schedulers() -> dict[str, type]:
-    from baselines.grd import GRDPolicy
-    from baselines.grd_ed import GRDEDPolicy
-
-    return {"GRD": GRDPolicy, "GRD-ED": GRDEDPolicy}
+SCHEDULERS = {"GRD": GRDPolicy, "GRD-ED": GRDEDPolicy}
+"""What ``--versus`` compares with."""
 
 
 def paired(episodes: list, versus: str) -> str:
     """The runs' episodes against ``versus`` on the same deployments (see the module docstring)."""
-    policy = _schedulers()[versus]
+    policy = SCHEDULERS[versus]
     ours = np.array([e.metrics["objective"] for e in episodes])
     theirs = np.array(
         [run_episode(policy(), get_deployment(e.deployment_id)).metrics["objective"] for e in episodes]
@@ -78,7 +76,7 @@ def summarise(folder: pathlib.Path, versus: str | None = None) -> None:
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("folders", nargs="+", type=pathlib.Path)
-    p.add_argument("--versus", choices=sorted(_schedulers()), help="also compare with this scheduler")
+    p.add_argument("--versus", choices=sorted(SCHEDULERS), help="also compare with this scheduler")
     args = p.parse_args()
     for folder in args.folders:
         summarise(folder, args.versus)

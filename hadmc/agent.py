@@ -150,6 +150,10 @@ class HaDMCAgent:
         self.labels = ReplayBuffer(cfg.buffer_size, obs_dim, self.latent_dim) if cfg.demo_labels else None
         """The explored states with the demonstrator's latent action (only obs and action are used)."""
 
+    def latent_of(self, a_dis: int, time: float) -> np.ndarray:
+        """A latent [z, x] that decodes to the joint action (a_dis, time) (``ActionDecoder.latent_of``)."""
+        return self.decoder.latent_of(a_dis, self.ranges.to_unit(a_dis, time))
+
     @torch.no_grad()
     def latent(self, obs: np.ndarray) -> np.ndarray:
         return self.td3.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].cpu().numpy()
@@ -188,9 +192,7 @@ class HaDMCAgent:
         if self.labels is not None and self.labeller is not None:
             label = self.labeller()
             if label is not None:
-                a_dis, time = label
-                demonstrated = self.decoder.latent_of(a_dis, self.ranges.to_unit(a_dis, time))
-                self.labels.add(obs, demonstrated, 0.0, obs, 0.0)
+                self.labels.add(obs, self.latent_of(*label), 0.0, obs, 0.0)
         noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
         latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
         return self.to_env_action(latent, mask, obs, "explore"), latent

@@ -74,8 +74,7 @@ def collect_demonstrations(
                 writer.flush(obs)
                 metrics = {"objective": 0.0, "success": False}
                 break
-            a_dis, time = choice
-            latent = agent.decoder.latent_of(a_dis, agent.ranges.to_unit(a_dis, time))
+            latent = agent.latent_of(*choice)
             env_action = agent.to_env_action(latent, info["action_mask"], obs, "demo")
             agree += int(env_action[0] == choice[0])
             stages += 1
