@@ -10,7 +10,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
-from baselines.common.loop import check_learned_reward
+from baselines.common.loop import check_learned_reward, check_rate_reference
 from drone_charger_marl.errors import ConfigError
 
 VARIANTS = ("full", "no_aae", "no_ml")
@@ -97,6 +97,13 @@ class HaDMCConfig:
     """Learner-side, not the paper's: add gamma Phi(s') - Phi(s) to the stored reward, Phi = u / t of
     the schedule so far and 0 at a terminal state (``baselines.common.loop.LoopConfig.
     potential_shaping``; potential-based, so the optimal policy is unchanged). Off by default."""
+    rate_reference: str = ""
+    """Learner-side, not the paper's: "" (off) or "GRD". The replay buffer stores Dinkelbach's stage
+    reward instead of the env's: the utility the stage gained less lam times the time it took, lam
+    = GRD's objective on the episode's deployment, so that an episode's return is u - lam t, positive
+    exactly when its schedule beats GRD's there (``baselines.common.rate_reward``; a failure costs
+    its utility and 3 more). ``reward_scale`` and ``progress_reward`` still apply; not with
+    ``potential_shaping``. The policy never sees lam. Off by default."""
     n_step: int = 1
     """Learner-side, not the paper's: TD targets over n-step returns (``baselines.common.replay.
     NStepWriter``), which carry a sparse end-of-episode reward back n stages per update. 1: TD3's."""
@@ -202,6 +209,7 @@ class HaDMCConfig:
         if isinstance(p, bool) or not isinstance(p, (int, float)) or not 0.0 <= p <= 1.0:
             raise ConfigError(f"random_action_prob ({self.random_action_prob!r}) must be in [0, 1].")
         check_learned_reward(self.reward_scale, self.progress_reward)
+        check_rate_reference(self.rate_reference, self.potential_shaping)
         if self.shield_memory and not self.shield:
             raise ConfigError("shield_memory (True) needs shield (False); set shield=True as well.")
         if self.demonstrations not in ("", "GRD-ED"):  # hadmc.demonstrations.DEMONSTRATORS

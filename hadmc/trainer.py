@@ -95,6 +95,7 @@ def train_hadmc(
         reward_scale=cfg.reward_scale,
         progress_reward=cfg.progress_reward,
         potential_shaping=cfg.potential_shaping,
+        rate_reference=cfg.rate_reference,
         n_step=cfg.n_step,
         gamma=cfg.gamma,
     )

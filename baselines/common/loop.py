@@ -20,6 +20,7 @@ from tqdm.auto import tqdm
 
 from baselines.common.evaluation import evaluate_objective
 from baselines.common.logger import RunLogger
+from baselines.common.rate_reward import REFERENCES, rate_stage_reward, reference_rate
 from baselines.common.replay import NStepWriter, ReplayBuffer
 from baselines.common.seeding import Generators, numpy_state, set_numpy_state
 from drone_charger_marl.deployment import Deployment
@@ -54,6 +55,19 @@ def check_learned_reward(reward_scale: Any, progress_reward: Any) -> None:
             raise ConfigError(f"{name} ({value!r}) must be a finite number {'> 0' if positive else '>= 0'}.")
 
 
+def check_rate_reference(rate_reference: Any, potential_shaping: Any) -> None:
+    """``rate_reference`` is "" or a known reference, and not combined with potential shaping
+    (Phi = u / t would shape towards the ratio the rate reward already decomposes)."""
+    if rate_reference != "" and rate_reference not in REFERENCES:
+        raise ConfigError(
+            f"rate_reference ({rate_reference!r}) must be '' (off) or one of {sorted(REFERENCES)}."
+        )
+    if rate_reference and potential_shaping:
+        raise ConfigError(
+            f"rate_reference ({rate_reference!r}) cannot be combined with potential_shaping (True); turn one off."
+        )
+
+
 def step_and_store(
     env: JointEnv,
     cfg: LoopConfig,
@@ -64,12 +78,17 @@ def step_and_store(
 ) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
     """Step ``env`` and write the learner's transition (``stored`` as its action, the reward with
     every learner-side option of ``cfg``); returns the env's step as is."""
-    done_before = env.sim.done
+    done_before, utility_before, clock_before = env.sim.done, env.sim.utility, env.sim.t_d
     phi_before = objective_potential(env) if cfg.potential_shaping else 0.0
     next_obs, reward, term, trunc, info = env.step(env_action)
     progress = cfg.progress_reward * (env.sim.done - done_before) / env.n
     as_failure = trunc and not term and cfg.truncation_as_failure
-    learned = reward + (truncation_penalty(env) if as_failure else 0.0)
+    if cfg.rate_reference:
+        rate = reference_rate(cfg.rate_reference, env.sim.deployment)
+        gained, taken = env.sim.utility - utility_before, env.sim.t_d - clock_before
+        learned = rate_stage_reward(rate, gained, taken, utility_before, env.sim.failed or as_failure)
+    else:
+        learned = reward + (truncation_penalty(env) if as_failure else 0.0)
     if cfg.potential_shaping:
         terminal = term or as_failure
         learned += (0.0 if terminal else cfg.gamma * objective_potential(env)) - phi_before
@@ -135,12 +154,18 @@ class LoopConfig:
     """Learner-side only: store n-step transitions (``replay.NStepWriter``); 1 is one-step TD."""
     gamma: float = 1.0
     """The learner's discount, which n-step returns need (unused when ``n_step`` is 1)."""
+    rate_reference: str = ""
+    """Learner-side only: "" (off) or a name in ``rate_reward.REFERENCES`` ("GRD"). The stored
+    reward is then Dinkelbach's stage reward (``rate_reward``), utility gained less lam times the
+    time taken, lam the reference's objective on the episode's deployment, instead of the env's
+    (``reward_scale`` and ``progress_reward`` still apply; ``potential_shaping`` cannot be on)."""
 
     def __post_init__(self) -> None:
         g = self.gamma
         if isinstance(g, bool) or not isinstance(g, (int, float)) or not 0.0 < g <= 1.0:
             raise ConfigError(f"gamma ({g!r}) must be a number in (0, 1].")
         check_learned_reward(self.reward_scale, self.progress_reward)
+        check_rate_reference(self.rate_reference, self.potential_shaping)
         for field in dataclasses.fields(self):  # the float fields are checked above
             value = getattr(self, field.name)
             if field.type == "bool" and not isinstance(value, bool):
