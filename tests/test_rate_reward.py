@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from baselines.common.checkpoint import load_checkpoint
 from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, OffPolicyLoop
 from baselines.common.rate_reward import FAILURE_COST, grd_objective, reference_rate
@@ -16,7 +17,8 @@ from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.config import HaDMCConfig
+from hadmc.config import HaDMCConfig, budget_config
+from hadmc.trainer import RUN_KIND, train_hadmc
 
 
 class _Scheduler:
@@ -119,3 +121,17 @@ def test_rate_reference_is_checked() -> None:
             LoopConfig(10, 1, 1, 1, rate_reference=bad)
     with pytest.raises(ConfigError, match="potential_shaping"):
         HaDMCConfig(rate_reference="GRD", potential_shaping=True)
+
+
+def test_hadmc_training_stores_the_rate_reward(tmp_path) -> None:
+    stored = {}
+    for rate in ("", "GRD"):
+        cfg = budget_config("smoke", 300, reward="sparse", rate_reference=rate)
+        train_hadmc("SA1", cfg, 0, tmp_path / (rate or "off"), device="cpu", progress=False)
+        replay = load_checkpoint(tmp_path / (rate or "off") / "checkpoint.pt", (RUN_KIND,))["replay"]
+        stored[rate] = (replay["reward"][:, 0].numpy(), replay["done"][:, 0].numpy())
+    reward, done = stored[""]
+    assert np.all(reward[done == 0] == 0.0)  # the sparse reward pays only at the end
+    reward, done = stored["GRD"]  # a stage pays its utility less its time (0 only if it took none)
+    assert np.count_nonzero(reward[done == 0]) > 0.5 * np.sum(done == 0)
+    assert (reward < 0).any() and reward.max() <= 1.0
