@@ -1,0 +1,98 @@
+"""Does HaDMC's critic rank the discrete actions better than the actor's nearest row does?
+
+Loads a run's last agent (``OUT/checkpoint.pt``) and plays its held-out train deployments (or the
+test split) twice: greedily as trained (a_dis = the row nearest the actor's z), and with a_dis
+chosen by the critic among the rows the (refined) mask allows, argmax_i Q1(s, [tanh(q_i), x]) with
+the actor's x (Wolpertinger-style selection, Dulac-Arnold et al. 2015). Prints both objectives.
+
+    python experiments/critic_selection.py runs/rate/HaDMC/SA1/seed0 [--split heldout|test]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+
+import numpy as np
+import torch
+
+from baselines.common.checkpoint import load_checkpoint
+from baselines.common.evaluation import JointAct, evaluate_objective
+from baselines.common.seeding import make_generators
+from baselines.common.splits import train_eval_split
+from baselines.common.time_map import TimeMap
+from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.standard_set import load_deployments
+from hadmc.agent import HaDMCAgent, refine_mask
+from hadmc.config import HaDMCConfig
+from hadmc.shield import Shield, Visits
+from hadmc.trainer import RUN_KIND
+
+
+def load_agent(run: pathlib.Path) -> tuple[HaDMCAgent, str, HaDMCConfig]:
+    """The run's agent as its last checkpoint left it, built as the trainer builds it."""
+    meta = json.loads((run / "config.json").read_text())
+    cfg, scenario = HaDMCConfig.from_dict(meta["config"]), meta["scenario"]
+    train_deps, _ = train_eval_split(scenario, cfg.eval_deployments)
+    env = JointEnv(deployments=train_deps, reward=cfg.reward)
+    ranges = TimeMap.from_params(env.m, train_deps[0].params)
+    shield = Shield.from_params(env.m, train_deps[0].params)
+    obs_dim = int(env.observation_space.shape[0])
+    agent = HaDMCAgent(cfg, obs_dim, ranges, make_generators(0), torch.device("cpu"), shield)
+    agent.load_state_dict(load_checkpoint(run / "checkpoint.pt", (RUN_KIND,))["agent"])
+    return agent, scenario, cfg
+
+
+def critic_selection(agent: HaDMCAgent) -> JointAct:
+    """The agent's greedy action with a_dis replaced by the critic's best allowed row."""
+    cfg, ranges = agent.cfg, agent.ranges
+    codes = agent.decoder.codes_np().astype(np.float32)
+    visits = Visits() if cfg.shield_memory else None
+
+    @torch.no_grad()
+    def act(obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
+        latent = agent.latent(obs)
+        visited = visits.update(obs, ranges.m) if visits is not None else None
+        refined = refine_mask(cfg, ranges.m, agent.shield, mask, obs, visited)
+        allowed = np.flatnonzero(refined) if refined is not None and refined.any() else np.arange(len(codes))
+        x = np.repeat(latent[None, cfg.kappa1 :], len(allowed), axis=0)
+        candidates = torch.as_tensor(np.concatenate([codes[allowed], x], axis=1))
+        states = torch.as_tensor(np.repeat(obs[None], len(allowed), axis=0), dtype=torch.float32)
+        a_dis = int(allowed[int(agent.td3.critic.q1_value(states, candidates).argmax())])
+        u = float(agent.decoder.continuous(torch.as_tensor(latent[None, cfg.kappa1 :]))[0])
+        time = ranges.to_time(a_dis, u)
+        if agent.shield is not None:
+            time = agent.shield.clamp_time(obs, a_dis, time, visited)
+        return a_dis, np.array([time], dtype=np.float32)
+
+    return act
+
+
+def compare(run: pathlib.Path, split: str = "heldout") -> dict[str, float]:
+    """Mean objective of the greedy agent and of the critic's selection on ``split``."""
+    agent, scenario, cfg = load_agent(run)
+    if split == "heldout":
+        deployments = train_eval_split(scenario, cfg.eval_deployments)[1]
+    else:
+        deployments = load_deployments(scenario, split)
+    return {
+        "greedy": evaluate_objective(agent.greedy, deployments)["eval/objective"],
+        "critic": evaluate_objective(critic_selection(agent), deployments)["eval/objective"],
+    }
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", type=pathlib.Path, help="a HaDMC training folder (holds checkpoint.pt)")
+    parser.add_argument("--split", default="heldout", choices=["heldout", "test"])
+    args = parser.parse_args(argv)
+    torch.set_num_threads(1)
+    scores = compare(args.run, args.split)
+    print(
+        f"{args.run} {args.split}: greedy {scores['greedy']:.6f}, critic's selection {scores['critic']:.6f}"
+    )
+
+
+if __name__ == "__main__":
+    main()
