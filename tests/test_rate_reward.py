@@ -114,7 +114,7 @@ def test_a_truncation_stored_as_failure_costs_the_utility_and_the_failure_cost(t
 
 def test_rate_reference_is_checked() -> None:
     assert HaDMCConfig().rate_reference == "" and LoopConfig(10, 1, 1, 1).rate_reference == ""
-    for bad in ("grd", "GRD-ED", None, 1):
+    for bad in ("grd", "GRD-ED", None, 1, ["GRD"]):
         with pytest.raises(ConfigError, match="rate_reference"):
             HaDMCConfig(rate_reference=bad)
         with pytest.raises(ConfigError, match="rate_reference"):

@@ -58,7 +58,7 @@ def check_learned_reward(reward_scale: Any, progress_reward: Any) -> None:
 def check_rate_reference(rate_reference: Any, potential_shaping: Any) -> None:
     """``rate_reference`` is "" or a known reference, and not combined with potential shaping
     (Phi = u / t would shape towards the ratio the rate reward already decomposes)."""
-    if rate_reference != "" and rate_reference not in REFERENCES:
+    if not isinstance(rate_reference, str) or (rate_reference and rate_reference not in REFERENCES):
         raise ConfigError(
             f"rate_reference ({rate_reference!r}) must be '' (off) or one of {sorted(REFERENCES)}."
         )
