@@ -34,6 +34,12 @@ def split_joint(a_dis: int, m: int) -> tuple[int, int]:
     return divmod(a_dis, m)
 
 
+def stage_as_joint(a: int, tau: float, ck: int, tau_c: float, m: int) -> tuple[int, float]:
+    """A stage's actions (a, tau, c_k, tau~) as the joint action (m * a + c_k, a_con): a_con is the
+    drone's observing time when it observes, else the charging time (what ``JointEnv`` executes)."""
+    return m * a + ck, (tau if a == 1 else tau_c)
+
+
 def joint_mask(infos: dict[str, dict[str, Any]], m: int) -> np.ndarray:
     """Mask over the 2m joint discrete actions from the two agents' masks."""
     drone, charger = infos[DRONE]["action_mask"], infos[CHARGER]["action_mask"]

@@ -23,7 +23,7 @@ from baselines.grd_ed import early_dispatch_decision
 from drone_charger_marl import constants as C
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.joint import JointEnv, stage_as_joint
 from drone_charger_marl.simulator import Simulator
 from hadmc.agent import HaDMCAgent
 
@@ -36,8 +36,7 @@ def _grd_ed(sim: Simulator) -> tuple[int, float] | None:
     decision = early_dispatch_decision(sim)
     if decision is None:
         return None
-    a, tau, ck, tau_c = grd_stage(sim, decision)
-    return sim.m * a + ck, (tau if a == 1 else tau_c)
+    return stage_as_joint(*grd_stage(sim, decision), sim.m)
 
 
 DEMONSTRATORS["GRD-ED"] = _grd_ed

@@ -13,7 +13,7 @@ from baselines.common.time_map import TimeMap
 from baselines.grd import grd_decision, grd_stage
 from baselines.grd_ed import early_dispatch_decision
 from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.joint import JointEnv, stage_as_joint
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent
 from hadmc.config import HaDMCConfig
@@ -130,5 +130,6 @@ def test_lookahead_points_where_grd_ed_sends_the_charger(scenario: str) -> None:
                     assert before == pytest.approx(ahead.done - env.sim.done, abs=1e-4)
                 else:
                     assert onehot.sum() == 0.0 and ck == env.sim.cp
-            obs, *_ = env.step((env.m * a + ck, np.array([tau if a == 1 else tau_c], np.float32)))
+            a_dis, time = stage_as_joint(a, tau, ck, tau_c, env.m)
+            obs, *_ = env.step((a_dis, np.array([time], np.float32)))
     assert observing >= 9 * env.sim.n  # (nearly) every PoI of the 10 deployments was checked

@@ -14,7 +14,7 @@ from baselines.common.seeding import make_generators
 from baselines.grd import grd_decision, grd_stage
 from baselines.grd_ed import early_dispatch_decision
 from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.joint import JointEnv, stage_as_joint
 from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.config import HaDMCConfig, budget_config
@@ -28,9 +28,8 @@ class _Scheduler:
         self.env, self.decide = env, decide
 
     def explore(self, obs, mask):
-        a, tau, ck, tau_c = grd_stage(self.env.sim, self.decide(self.env.sim))
-        joint = (self.env.m * a + ck, np.array([tau if a == 1 else tau_c], dtype=np.float32))
-        return joint, np.zeros(2, np.float32)
+        a_dis, time = stage_as_joint(*grd_stage(self.env.sim, self.decide(self.env.sim)), self.env.m)
+        return (a_dis, np.array([time], dtype=np.float32)), np.zeros(2, np.float32)
 
     def greedy(self, obs, mask):
         return self.explore(obs, mask)[0]
