@@ -24,7 +24,7 @@ from baselines.common.splits import train_eval_split
 from baselines.common.time_map import TimeMap
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.agent import HaDMCAgent, refine_mask
+from hadmc.agent import HaDMCAgent, decode_action, refine_mask
 from hadmc.config import HaDMCConfig
 from hadmc.shield import Shield, Visits
 from hadmc.trainer import RUN_KIND
@@ -59,11 +59,10 @@ def critic_selection(agent: HaDMCAgent) -> JointAct:
         x = np.repeat(latent[None, cfg.kappa1 :], len(allowed), axis=0)
         candidates = torch.as_tensor(np.concatenate([codes[allowed], x], axis=1))
         states = torch.as_tensor(np.repeat(obs[None], len(allowed), axis=0), dtype=torch.float32)
-        a_dis = int(allowed[int(agent.td3.critic.q1_value(states, candidates).argmax())])
-        u = float(agent.decoder.continuous(torch.as_tensor(latent[None, cfg.kappa1 :]))[0])
-        time = ranges.to_time(a_dis, u)
-        if agent.shield is not None:
-            time = agent.shield.clamp_time(obs, a_dis, time, visited)
+        best = int(allowed[int(agent.td3.critic.q1_value(states, candidates).argmax())])
+        # the chosen row with the actor's x, decoded as the agent decodes (the memory's update is idempotent)
+        chosen = np.concatenate([codes[best], latent[cfg.kappa1 :]])
+        a_dis, time = decode_action(cfg, agent.decoder, ranges, agent.shield, chosen, mask, obs, visits)
         return a_dis, np.array([time], dtype=np.float32)
 
     return act
