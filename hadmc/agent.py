@@ -22,10 +22,17 @@ from hadmc.shield import Shield, Visits
 
 
 def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Generator) -> ActionDecoder:
-    """Table (N(0,1) clipped) and, unless HaDMC-AAE, a Kaiming-initialised AAE."""
+    """Table (N(0,1) clipped, or ``factored_table``'s codes) and, unless HaDMC-AAE, a Kaiming-initialised AAE."""
     cond_dim = cfg.kappa1 + obs_dim if cfg.mutual_learning else 0
     decoder = ActionDecoder(
-        2 * m, cfg.kappa1, cfg.kappa2, cfg.decoder_hidden, cond_dim, cfg.uses_aae, generator
+        2 * m,
+        cfg.kappa1,
+        cfg.kappa2,
+        cfg.decoder_hidden,
+        cond_dim,
+        cfg.uses_aae,
+        generator,
+        cfg.factored_table,
     )
     if decoder.aae is not None:
         kaiming_init(decoder.aae, generator)

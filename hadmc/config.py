@@ -127,6 +127,12 @@ class HaDMCConfig:
     stay at their N(0, 1)-clipped init (the paper's L1 pulls some rows within ~0.01 of each other,
     below the exploration noise); the AAE is trained as before, its discriminator still conditioned
     on (a_emb, s). What ``experiments/frozen_table.py`` measured, as an option. Off by default."""
+    factored_table: bool = False
+    """Learner-side, not the paper's: the table's rows start as the +-1 codes of the two agents'
+    discrete actions (row m a + c_k: the drone's a in one coordinate, the binary digits of c_k in the
+    next ceil(log2 m); ``hadmc.decoder.factored_rows``; needs kappa1 >= 1 + ceil(log2 m)) instead of
+    N(0, 1) draws, so that the charger's choice is a direction of z of its own. With
+    ``freeze_table`` they stay so. Off by default (the paper's random rows)."""
     demonstrations: str = ""
     """Learner-side, not the paper's: before policy training, this non-learned scheduler plays one
     episode on each training deployment through the decoder (``hadmc.demonstrations``); TD3 then

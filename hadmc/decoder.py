@@ -11,11 +11,14 @@ Inference (docs/hadmc.md explains each choice):
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import torch
 from torch import nn
 
 from baselines.common.networks import mlp
+from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
 
 POSITION_ATOL = 1e-6
@@ -25,10 +28,14 @@ POSITION_ATOL = 1e-6
 class EmbeddingTable(nn.Module):
     """2m learnable rows of size kappa1; row i, squashed by tanh, stands for joint action i."""
 
-    def __init__(self, num_actions: int, dim: int, generator: torch.Generator) -> None:
+    def __init__(
+        self, num_actions: int, dim: int, generator: torch.Generator, factored: bool = False
+    ) -> None:
         super().__init__()
         # The paper: zero-centred Gaussian with std 1, clipped to [-1, 1] by value.
-        self.weight = nn.Parameter(torch.randn(num_actions, dim, generator=generator).clamp_(-1.0, 1.0))
+        weight = torch.randn(num_actions, dim, generator=generator).clamp_(-1.0, 1.0)
+        # drawn either way, so that the networks built after the table get the same init
+        self.weight = nn.Parameter(factored_rows(num_actions, dim) if factored else weight)
 
     def forward(self, a_dis: torch.Tensor) -> torch.Tensor:
         """a_emb = tanh(q[a_dis]): the embedding lives where z lives, in [-1, 1]^kappa1."""
@@ -36,6 +43,29 @@ class EmbeddingTable(nn.Module):
 
     def codes(self) -> torch.Tensor:
         return torch.tanh(self.weight)
+
+
+def factored_rows(num_actions: int, dim: int) -> torch.Tensor:
+    """The ``factored_table`` init: row m a + c_k is the +-1 code of the two agents' discrete actions.
+
+    Coordinate 0 is the drone's a (-1 charge, +1 observe), the next ceil(log2 m) are the binary
+    digits of the charger's c_k (bit b: +1 if set), the rest are 0; +-1 is the random init's clip
+    bound, so tanh(q) = +-0.76. Each agent's choice is then a direction of its own in z, which the
+    networks can read and write linearly (the random init scatters the 2m rows with no structure)."""
+    m = num_actions // 2
+    bits = max(1, math.ceil(math.log2(m)))
+    if 1 + bits > dim:
+        raise ConfigError(
+            f"kappa1 ({dim}) must be >= {1 + bits} for factored_table with m = {m} charging points "
+            f"(1 coordinate for the drone's a, {bits} for the binary digits of c_k)."
+        )
+    rows = torch.zeros(num_actions, dim)
+    for i in range(num_actions):
+        a, k = divmod(i, m)
+        rows[i, 0] = 1.0 if a else -1.0
+        for b in range(bits):
+            rows[i, 1 + b] = 1.0 if (k >> b) & 1 else -1.0
+    return rows
 
 
 def nearest_action(z: np.ndarray, codes: np.ndarray, mask: np.ndarray | None) -> int:
@@ -113,9 +143,10 @@ class ActionDecoder(nn.Module):
         cond_dim: int,
         use_aae: bool,
         generator: torch.Generator,
+        factored_table: bool = False,
     ) -> None:
         super().__init__()
-        self.table = EmbeddingTable(num_actions, kappa1, generator)
+        self.table = EmbeddingTable(num_actions, kappa1, generator, factored_table)
         self.aae = AdversarialAutoencoder(kappa1, kappa2, hidden, cond_dim) if use_aae else None
         self.register_buffer("latent_low", -torch.ones(kappa2))
         self.register_buffer("latent_high", torch.ones(kappa2))

@@ -71,10 +71,6 @@ def train_hadmc(
             )
         saved = load_checkpoint(ckpt_path, (RUN_KIND,))
         _check_same_run(saved, scenario, cfg, seed, ckpt_path)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "config.json").write_text(
-        json.dumps({"scenario": scenario, "seed": seed, "config": cfg.to_dict()}, indent=2)
-    )
 
     # --- one seeding block: every random draw below comes from these generators.
     gens = make_generators(seed)
@@ -84,6 +80,11 @@ def train_hadmc(
     ranges = TimeMap.from_params(env.m, train_deps[0].params)
     shield = Shield.from_params(env.m, train_deps[0].params)
     agent = HaDMCAgent(cfg, obs_dim, ranges, gens, dev, shield)
+    # written once the agent is built, so that a config the scenario refuses leaves no run folder
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "config.json").write_text(
+        json.dumps({"scenario": scenario, "seed": seed, "config": cfg.to_dict()}, indent=2)
+    )
     replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
     loop_cfg = LoopConfig(
         total_steps=cfg.total_steps,

@@ -125,6 +125,39 @@ def test_embedding_table_init_and_nearest_action_respects_the_mask() -> None:
     assert nearest_action(codes[3], codes, np.zeros(8, dtype=np.int8)) == 3  # nothing allowed: unmasked
 
 
+@pytest.mark.parametrize("m", [4, 8, 12, 16])
+def test_factored_table_codes_each_agents_choice_on_coordinates_of_its_own(m: int) -> None:
+    cfg = HaDMCConfig(factored_table=True)
+    gen = torch.Generator().manual_seed(0)
+    codes = build_decoder(cfg, 78, m, gen).table.codes().detach().numpy()
+    bits = int(np.ceil(np.log2(m)))
+    assert codes.shape == (2 * m, 6) and np.allclose(np.abs(codes[:, : 1 + bits]), np.tanh(1.0))
+    assert np.all(codes[:, 1 + bits :] == 0)
+    for i in range(2 * m):
+        a, k = divmod(i, m)
+        assert (codes[i, 0] > 0) == bool(a)  # the drone's a on coordinate 0 alone
+        assert sum(int(codes[i, 1 + b] > 0) << b for b in range(bits)) == k  # c_k's binary digits
+        assert nearest_action(codes[i], codes, None) == i
+    gaps = np.linalg.norm(codes[:, None] - codes[None], axis=-1) + np.eye(2 * m) * 9
+    assert np.isclose(gaps.min(), 2 * np.tanh(1.0))  # rows differ in one digit at least
+    # the rest of the init is the random table's: the generator is drawn the same either way
+    after_factored = torch.rand(1, generator=gen)
+    gen.manual_seed(0)
+    build_decoder(HaDMCConfig(), 78, m, gen)
+    assert torch.equal(after_factored, torch.rand(1, generator=gen))
+
+
+def test_factored_table_needs_room_for_the_charger_digits(tmp_path) -> None:
+    cfg = HaDMCConfig(factored_table=True, kappa1=4)
+    build_decoder(cfg, 78, 8, torch.Generator())  # 1 + 3 coordinates fit
+    with pytest.raises(ConfigError, match=r"kappa1 \(4\) must be >= 5 for factored_table with m = 16"):
+        build_decoder(cfg, 78, 16, torch.Generator())
+    out = tmp_path / "run"
+    with pytest.raises(ConfigError, match="kappa1"):
+        train_hadmc("SA4", budget_config("smoke", 200, factored_table=True, kappa1=3), 0, out)
+    assert not out.exists()  # refused before anything is written
+
+
 def test_losses_match_hand_computation() -> None:
     emb, emb_hat = torch.zeros(2, 3), torch.ones(2, 3)
     con, con_hat = torch.zeros(2, 1), torch.full((2, 1), 2.0)
