@@ -24,17 +24,14 @@ import torch
 from baselines.common.evaluation import evaluate_objective
 from baselines.common.loop import LoopConfig
 from baselines.common.seeding import make_generators
-from baselines.common.splits import train_eval_split
-from baselines.common.time_map import TimeMap
 from baselines.grd import GRDPolicy
 from baselines.grd_ed import GRDEDPolicy
 from drone_charger_marl.episodes import run_episode
 from drone_charger_marl.joint import JointEnv, split_joint
-from hadmc.agent import HaDMCAgent
+from hadmc.agent import HaDMCAgent, build_for_scenario
 from hadmc.config import budget_config
 from hadmc.demonstrations import DEMONSTRATORS, collect_demonstrations
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
-from hadmc.shield import Shield
 
 
 def agreement(agent: HaDMCAgent, deployments: list, m: int) -> dict[str, float]:
@@ -84,13 +81,11 @@ def main() -> None:
         lookahead_features=args.lookahead,
         freeze_table=args.freeze_table,
         demonstrations="GRD-ED",
+        reward="sparse",
     )
     gens = make_generators(args.seed)
-    train, held_out = train_eval_split(args.scenario, cfg.eval_deployments)
-    env = JointEnv(deployments=train, reward="sparse")
-    ranges = TimeMap.from_params(env.m, train[0].params)
-    shield = Shield.from_params(env.m, train[0].params)
-    agent = HaDMCAgent(cfg, env.observation_space.shape[0], ranges, gens, torch.device("cpu"), shield)
+    setup = build_for_scenario(cfg, args.scenario, gens, torch.device("cpu"))
+    agent, env, train, held_out = setup.agent, setup.env, setup.train, setup.held_out
     data = collect_random_transitions(env, cfg.pretrain_buffer_size, gens.numpy, args.seed)
     trainer = DecoderTrainer(agent.decoder, cfg, gens.torch, torch.device("cpu"))
     trainer.fit(data, cfg.pretrain_steps, gens.numpy)

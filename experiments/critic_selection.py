@@ -21,12 +21,10 @@ from baselines.common.checkpoint import load_checkpoint
 from baselines.common.evaluation import JointAct, evaluate_objective
 from baselines.common.seeding import make_generators
 from baselines.common.splits import train_eval_split
-from baselines.common.time_map import TimeMap
-from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.agent import HaDMCAgent, decode_action, refine_mask
+from hadmc.agent import HaDMCAgent, build_for_scenario, decode_action, refine_mask
 from hadmc.config import HaDMCConfig
-from hadmc.shield import Shield, Visits
+from hadmc.shield import Visits
 from hadmc.trainer import RUN_KIND
 
 
@@ -34,12 +32,7 @@ def load_agent(run: pathlib.Path) -> tuple[HaDMCAgent, str, HaDMCConfig]:
     """The run's agent as its last checkpoint left it, built as the trainer builds it."""
     meta = json.loads((run / "config.json").read_text())
     cfg, scenario = HaDMCConfig.from_dict(meta["config"]), meta["scenario"]
-    train_deps, _ = train_eval_split(scenario, cfg.eval_deployments)
-    env = JointEnv(deployments=train_deps, reward=cfg.reward)
-    ranges = TimeMap.from_params(env.m, train_deps[0].params)
-    shield = Shield.from_params(env.m, train_deps[0].params)
-    obs_dim = int(env.observation_space.shape[0])
-    agent = HaDMCAgent(cfg, obs_dim, ranges, make_generators(0), torch.device("cpu"), shield)
+    agent = build_for_scenario(cfg, scenario, make_generators(0), torch.device("cpu")).agent
     agent.load_state_dict(load_checkpoint(run / "checkpoint.pt", (RUN_KIND,))["agent"])
     return agent, scenario, cfg
 

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
 from typing import Any
 
@@ -11,9 +12,11 @@ import torch
 from baselines.common.networks import TwinCritic, kaiming_init
 from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import Generators
+from baselines.common.splits import train_eval_split
 from baselines.common.td3 import TD3, TD3Hyperparameters
 from baselines.common.time_map import TimeMap
 from drone_charger_marl.errors import ConfigError
+from drone_charger_marl.joint import JointEnv
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
 from hadmc.features import DecisionFeatures
@@ -225,3 +228,31 @@ class HaDMCAgent:
         self.td3.load_state_dict(state["td3"])
         self.decoder.load_state_dict(state["decoder"])
         self.decoder.refresh_cache()
+
+
+@dataclasses.dataclass
+class ScenarioSetup:
+    """A HaDMC agent for a scenario's train split, with what it was built from."""
+
+    agent: HaDMCAgent
+    env: JointEnv
+    train: list
+    held_out: list
+    ranges: TimeMap
+    shield: Shield
+    obs_dim: int
+
+
+def build_for_scenario(
+    cfg: HaDMCConfig, scenario: str, gens: Generators, device: torch.device
+) -> ScenarioSetup:
+    """The one recipe of the trainer and the experiments: the train split's joint env (held-out
+    deployments set aside) and an agent whose time ranges and shield constants come from the first
+    training deployment (a scenario's deployments share them)."""
+    train, held_out = train_eval_split(scenario, cfg.eval_deployments)
+    env = JointEnv(deployments=train, reward=cfg.reward)
+    obs_dim = int(env.observation_space.shape[0])
+    ranges = TimeMap.from_params(env.m, train[0].params)
+    shield = Shield.from_params(env.m, train[0].params)
+    agent = HaDMCAgent(cfg, obs_dim, ranges, gens, device, shield)
+    return ScenarioSetup(agent, env, train, held_out, ranges, shield, obs_dim)

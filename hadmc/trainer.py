@@ -21,17 +21,14 @@ from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop
 from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import Generators, make_generators
-from baselines.common.splits import train_eval_split
-from baselines.common.time_map import TimeMap
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
-from hadmc.agent import HaDMCAgent
+from hadmc.agent import HaDMCAgent, build_for_scenario
 from hadmc.config import HaDMCConfig
 from hadmc.demonstrations import DEMONSTRATORS, collect_demonstrations, demonstration_capacity
 from hadmc.policy import save_policy
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
-from hadmc.shield import Shield
 
 RUN_KIND = "hadmc-run"
 
@@ -74,12 +71,9 @@ def train_hadmc(
 
     # --- one seeding block: every random draw below comes from these generators.
     gens = make_generators(seed)
-    train_deps, eval_deps = train_eval_split(scenario, cfg.eval_deployments)
-    env = JointEnv(deployments=train_deps, reward=cfg.reward)
-    obs_dim = int(env.observation_space.shape[0])
-    ranges = TimeMap.from_params(env.m, train_deps[0].params)
-    shield = Shield.from_params(env.m, train_deps[0].params)
-    agent = HaDMCAgent(cfg, obs_dim, ranges, gens, dev, shield)
+    setup = build_for_scenario(cfg, scenario, gens, dev)
+    agent, env, train_deps, eval_deps = setup.agent, setup.env, setup.train, setup.held_out
+    ranges, shield, obs_dim = setup.ranges, setup.shield, setup.obs_dim
     # written once the agent is built, so that a config the scenario refuses leaves no run folder
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(
