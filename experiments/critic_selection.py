@@ -21,6 +21,7 @@ from baselines.common.checkpoint import load_checkpoint
 from baselines.common.evaluation import JointAct, evaluate_objective
 from baselines.common.seeding import make_generators
 from baselines.common.splits import train_eval_split
+from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, build_for_scenario, decode_action, refine_mask
 from hadmc.config import HaDMCConfig
@@ -32,6 +33,10 @@ def load_agent(run: pathlib.Path) -> tuple[HaDMCAgent, str, HaDMCConfig]:
     """The run's agent as its last checkpoint left it, built as the trainer builds it."""
     meta = json.loads((run / "config.json").read_text())
     cfg, scenario = HaDMCConfig.from_dict(meta["config"]), meta["scenario"]
+    if cfg.canonical_order:  # the rows below are compared in the env's order
+        raise ConfigError(
+            f"run ({str(run)!r}) uses canonical_order, which critic_selection does not support."
+        )
     agent = build_for_scenario(cfg, scenario, make_generators(0), torch.device("cpu")).agent
     agent.load_state_dict(load_checkpoint(run / "checkpoint.pt", (RUN_KIND,))["agent"])
     return agent, scenario, cfg

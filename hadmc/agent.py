@@ -17,6 +17,7 @@ from baselines.common.td3 import TD3, TD3Hyperparameters
 from baselines.common.time_map import TimeMap
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
+from hadmc.canonical import env_rows
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
 from hadmc.features import DecisionFeatures
@@ -25,7 +26,7 @@ from hadmc.shield import Shield, Visits
 
 
 def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Generator) -> ActionDecoder:
-    """Table (N(0,1) clipped, or ``factored_table``'s codes) and, unless HaDMC-AAE, a Kaiming-initialised AAE."""
+    """Table (N(0,1) clipped, or ``table_code``'s rows) and, unless HaDMC-AAE, a Kaiming-initialised AAE."""
     cond_dim = cfg.kappa1 + obs_dim if cfg.mutual_learning else 0
     decoder = ActionDecoder(
         2 * m,
@@ -35,7 +36,7 @@ def build_decoder(cfg: HaDMCConfig, obs_dim: int, m: int, generator: torch.Gener
         cond_dim,
         cfg.uses_aae,
         generator,
-        cfg.factored_table,
+        cfg.table_code,
     )
     if decoder.aae is not None:
         kaiming_init(decoder.aae, generator)
@@ -57,7 +58,12 @@ def decode_action(
     ``visits`` is the episode's memory for ``shield_memory`` (None: not used)."""
     visited = visits.update(obs, ranges.m) if visits is not None and obs is not None else None
     mask = refine_mask(cfg, ranges.m, shield, mask, obs, visited)
-    a_dis, u = decoder.decode_one(latent, mask, cfg.kappa1)
+    if cfg.canonical_order and obs is not None:  # the table's rows in rank order, mapped back
+        rows = env_rows(obs, ranges.m)
+        a_row, u = decoder.decode_one(latent, None if mask is None else mask[rows], cfg.kappa1)
+        a_dis = int(rows[a_row])
+    else:
+        a_dis, u = decoder.decode_one(latent, mask, cfg.kappa1)
     time = ranges.to_time(a_dis, u)
     if shield is not None and obs is not None:
         time = shield.clamp_time(obs, a_dis, time, visited)
@@ -99,6 +105,7 @@ def build_features(cfg: HaDMCConfig, obs_dim: int, constants: Shield | None) -> 
         constants.capacity,
         constants.tau_scale,
         cfg.lookahead_features,
+        cfg.canonical_order,
     )
 
 
@@ -194,7 +201,8 @@ class HaDMCAgent:
             mask = refine_mask(self.cfg, self.ranges.m, self.shield, mask, obs, visited)
             allowed = np.flatnonzero(mask) if mask.any() else np.arange(len(mask))
             a = int(self.gens.numpy.choice(allowed))
-            z = self.decoder.codes_np()[a]
+            row = int(np.flatnonzero(env_rows(obs, self.ranges.m) == a)[0]) if self.cfg.canonical_order else a
+            z = self.decoder.codes_np()[row]
             x = self.gens.numpy.uniform(-1.0, 1.0, size=self.cfg.x_dim)
             latent = np.concatenate([z, x]).astype(np.float32)
         else:

@@ -20,6 +20,11 @@ VARIANT_NAMES = {"full": "HaDMC", "no_aae": "HaDMC-AAE", "no_ml": "HaDMC-ML"}
 """Leaderboard name of each variant."""
 
 
+TABLE_CODES = ("random", "binary", "circle")
+"""The table's init (``HaDMCConfig.table_code``): the paper's N(0, 1) draws, or a code of the two
+agents' choices (``hadmc.decoder.table_rows``)."""
+
+
 @dataclasses.dataclass(frozen=True)
 class HaDMCConfig:
     """All of HaDMC's settings. Frozen; validated on construction."""
@@ -127,12 +132,18 @@ class HaDMCConfig:
     stay at their N(0, 1)-clipped init (the paper's L1 pulls some rows within ~0.01 of each other,
     below the exploration noise); the AAE is trained as before, its discriminator still conditioned
     on (a_emb, s). What ``experiments/frozen_table.py`` measured, as an option. Off by default."""
-    factored_table: bool = False
-    """Learner-side, not the paper's: the table's rows start as the +-1 codes of the two agents'
-    discrete actions (row m a + c_k: the drone's a in one coordinate, the binary digits of c_k in the
-    next ceil(log2 m); ``hadmc.decoder.factored_rows``; needs kappa1 >= 1 + ceil(log2 m)) instead of
-    N(0, 1) draws, so that the charger's choice is a direction of z of its own. With
-    ``freeze_table`` they stay so. Off by default (the paper's random rows)."""
+    table_code: str = "random"
+    """Learner-side unless "random" (the paper's N(0, 1) rows): the table's rows start as a code of
+    the two agents' discrete actions, the drone's a on one coordinate and the charger's c_k on others:
+    "binary" (c_k's binary digits; needs kappa1 >= 1 + ceil(log2 m)) or "circle" (a point on a
+    circle, in clockwise order; kappa1 >= 3; meant with ``canonical_order``).
+    ``hadmc.decoder.table_rows``; with ``freeze_table`` they stay so."""
+    canonical_order: bool = False
+    """Learner-side, not the paper's; needs ``decision_features``, not with ``demonstrations``: the
+    charging points are relabelled by their clockwise angle around the depot, read from the
+    observation (``hadmc.canonical``): the networks see the observation and the features with the
+    charging points in that order, and table row m a + k stands for the point of rank k. Off by
+    default (the env's order, which says nothing about where a point is)."""
     demonstrations: str = ""
     """Learner-side, not the paper's: before policy training, this non-learned scheduler plays one
     episode on each training deployment through the decoder (``hadmc.demonstrations``); TD3 then
@@ -223,6 +234,16 @@ class HaDMCConfig:
         if self.lookahead_features and not self.decision_features:
             raise ConfigError(
                 "lookahead_features (True) needs decision_features (False); set decision_features=True as well."
+            )
+        if self.table_code not in TABLE_CODES:
+            raise ConfigError(f"table_code ({self.table_code!r}) must be one of {TABLE_CODES}.")
+        if self.canonical_order and not self.decision_features:
+            raise ConfigError(
+                "canonical_order (True) needs decision_features (False); set decision_features=True as well."
+            )
+        if self.canonical_order and self.demonstrations:
+            raise ConfigError(
+                f"canonical_order (True) cannot be combined with demonstrations ({self.demonstrations!r})."
             )
         if self.demo_labels and not self.demonstrations:
             raise ConfigError(

@@ -28,14 +28,12 @@ POSITION_ATOL = 1e-6
 class EmbeddingTable(nn.Module):
     """2m learnable rows of size kappa1; row i, squashed by tanh, stands for joint action i."""
 
-    def __init__(
-        self, num_actions: int, dim: int, generator: torch.Generator, factored: bool = False
-    ) -> None:
+    def __init__(self, num_actions: int, dim: int, generator: torch.Generator, code: str = "random") -> None:
         super().__init__()
         # The paper: zero-centred Gaussian with std 1, clipped to [-1, 1] by value.
         weight = torch.randn(num_actions, dim, generator=generator).clamp_(-1.0, 1.0)
         # drawn either way, so that the networks built after the table get the same init
-        self.weight = nn.Parameter(factored_rows(num_actions, dim) if factored else weight)
+        self.weight = nn.Parameter(weight if code == "random" else table_rows(code, num_actions, dim))
 
     def forward(self, a_dis: torch.Tensor) -> torch.Tensor:
         """a_emb = tanh(q[a_dis]): the embedding lives where z lives, in [-1, 1]^kappa1."""
@@ -45,27 +43,37 @@ class EmbeddingTable(nn.Module):
         return torch.tanh(self.weight)
 
 
-def factored_rows(num_actions: int, dim: int) -> torch.Tensor:
-    """The ``factored_table`` init: row m a + c_k is the +-1 code of the two agents' discrete actions.
+def table_rows(code: str, num_actions: int, dim: int) -> torch.Tensor:
+    """The rows q of a ``table_code`` other than "random"; row m a + k codes (a, c_k).
 
-    Coordinate 0 is the drone's a (-1 charge, +1 observe), the next ceil(log2 m) are the binary
-    digits of the charger's c_k (bit b: +1 if set), the rest are 0; +-1 is the random init's clip
-    bound, so tanh(q) = +-0.76. Each agent's choice is then a direction of its own in z, which the
-    networks can read and write linearly (the random init scatters the 2m rows with no structure)."""
+    Coordinate 0 is the drone's a (q = -1 charge, +1 observe). The charger's c_k is
+    - ``binary``: the ceil(log2 m) binary digits of k on the next coordinates (q = +-1: bit set or not);
+    - ``circle``: a point on the next two, tanh(q) = tanh(1) (sin, cos) of 2 pi (k - 1) / (m - 1)
+      for k >= 1 and 0 for the depot (k = 0): clockwise from 12 o'clock, as the charging points are
+      around the depot once ``canonical_order`` ranks them so.
+    The other coordinates are 0. +-1 is the random init's clip bound, so codes reach +-0.76. Each
+    agent's choice is then a direction of z of its own, which the networks can read and write
+    linearly (random rows scatter the 2m joint actions with no structure)."""
     m = num_actions // 2
-    bits = max(1, math.ceil(math.log2(m)))
-    if 1 + bits > dim:
+    need = 1 + (max(1, math.ceil(math.log2(m))) if code == "binary" else 2)
+    if need > dim:
         raise ConfigError(
-            f"kappa1 ({dim}) must be >= {1 + bits} for factored_table with m = {m} charging points "
-            f"(1 coordinate for the drone's a, {bits} for the binary digits of c_k)."
+            f"kappa1 ({dim}) must be >= {need} for table_code {code!r} with m = {m} charging points "
+            f"(1 coordinate for the drone's a, {need - 1} for the charger's c_k)."
         )
-    rows = torch.zeros(num_actions, dim)
+    bound = math.tanh(1.0)
+    rows = torch.zeros(num_actions, dim, dtype=torch.float64)
     for i in range(num_actions):
         a, k = divmod(i, m)
         rows[i, 0] = 1.0 if a else -1.0
-        for b in range(bits):
-            rows[i, 1 + b] = 1.0 if (k >> b) & 1 else -1.0
-    return rows
+        if code == "binary":
+            for b in range(need - 1):
+                rows[i, 1 + b] = 1.0 if (k >> b) & 1 else -1.0
+        elif k > 0:
+            theta = 2 * math.pi * (k - 1) / (m - 1)
+            rows[i, 1] = math.atanh(bound * math.sin(theta))
+            rows[i, 2] = math.atanh(bound * math.cos(theta))
+    return rows.float()
 
 
 def nearest_action(z: np.ndarray, codes: np.ndarray, mask: np.ndarray | None) -> int:
@@ -143,10 +151,10 @@ class ActionDecoder(nn.Module):
         cond_dim: int,
         use_aae: bool,
         generator: torch.Generator,
-        factored_table: bool = False,
+        table_code: str = "random",
     ) -> None:
         super().__init__()
-        self.table = EmbeddingTable(num_actions, kappa1, generator, factored_table)
+        self.table = EmbeddingTable(num_actions, kappa1, generator, table_code)
         self.aae = AdversarialAutoencoder(kappa1, kappa2, hidden, cond_dim) if use_aae else None
         self.register_buffer("latent_low", -torch.ones(kappa2))
         self.register_buffer("latent_high", torch.ones(kappa2))

@@ -35,6 +35,7 @@ from torch import nn
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
+from hadmc.canonical import permute_obs
 
 _CACHE: list[tuple[tuple, torch.Tensor, torch.Tensor]] = []
 """The last two (key, input, output) of any DecisionFeatures (see ``forward``)."""
@@ -55,11 +56,15 @@ class DecisionFeatures(nn.Module):
         capacity: float,
         tau_scale: float,
         lookahead: bool = False,
+        canonical: bool = False,
     ) -> None:
         super().__init__()
         self.n = poi_count(obs_dim, m)
         self.m, self.area, self.capacity, self.tau_scale = m, area_size, capacity, tau_scale
         self.lookahead = lookahead
+        self.canonical = canonical
+        """``canonical_order``: charging points in clockwise rank order (``hadmc.canonical``), in the
+        observation passed on and in every per-point feature."""
         self.out_dim = obs_dim + feature_size(m, lookahead)
         self.poi0 = DRONE_SIZE + CHARGER_SIZE
         self.cp0 = self.poi0 + POI_SIZE * self.n
@@ -77,6 +82,7 @@ class DecisionFeatures(nn.Module):
             self.capacity,
             self.tau_scale,
             self.lookahead,
+            self.canonical,
         )
         for entry_key, _, out in _CACHE:
             if entry_key == key:
@@ -88,6 +94,8 @@ class DecisionFeatures(nn.Module):
 
     def _compute(self, obs: torch.Tensor) -> torch.Tensor:
         n, m, a, cap = self.n, self.m, self.area, self.capacity
+        if self.canonical:
+            obs = permute_obs(obs, m)
         here, target = obs[:, 0:2] * a, obs[:, 5:7] * a
         energy = obs[:, 2] * cap
         done = torch.round(obs[:, 4] * n).long()

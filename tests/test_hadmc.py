@@ -126,10 +126,9 @@ def test_embedding_table_init_and_nearest_action_respects_the_mask() -> None:
 
 
 @pytest.mark.parametrize("m", [4, 8, 12, 16])
-def test_factored_table_codes_each_agents_choice_on_coordinates_of_its_own(m: int) -> None:
-    cfg = HaDMCConfig(factored_table=True)
+def test_binary_table_code_puts_each_agents_choice_on_coordinates_of_its_own(m: int) -> None:
     gen = torch.Generator().manual_seed(0)
-    codes = build_decoder(cfg, 78, m, gen).table.codes().detach().numpy()
+    codes = build_decoder(HaDMCConfig(table_code="binary"), 78, m, gen).table.codes().detach().numpy()
     bits = int(np.ceil(np.log2(m)))
     assert codes.shape == (2 * m, 6) and np.allclose(np.abs(codes[:, : 1 + bits]), np.tanh(1.0))
     assert np.all(codes[:, 1 + bits :] == 0)
@@ -141,20 +140,39 @@ def test_factored_table_codes_each_agents_choice_on_coordinates_of_its_own(m: in
     gaps = np.linalg.norm(codes[:, None] - codes[None], axis=-1) + np.eye(2 * m) * 9
     assert np.isclose(gaps.min(), 2 * np.tanh(1.0))  # rows differ in one digit at least
     # the rest of the init is the random table's: the generator is drawn the same either way
-    after_factored = torch.rand(1, generator=gen)
+    after_coded = torch.rand(1, generator=gen)
     gen.manual_seed(0)
     build_decoder(HaDMCConfig(), 78, m, gen)
-    assert torch.equal(after_factored, torch.rand(1, generator=gen))
+    assert torch.equal(after_coded, torch.rand(1, generator=gen))
 
 
-def test_factored_table_needs_room_for_the_charger_digits(tmp_path) -> None:
-    cfg = HaDMCConfig(factored_table=True, kappa1=4)
-    build_decoder(cfg, 78, 8, torch.Generator())  # 1 + 3 coordinates fit
-    with pytest.raises(ConfigError, match=r"kappa1 \(4\) must be >= 5 for factored_table with m = 16"):
-        build_decoder(cfg, 78, 16, torch.Generator())
+@pytest.mark.parametrize("m", [4, 16])
+def test_circle_table_code_places_the_charging_points_clockwise(m: int) -> None:
+    codes = build_decoder(HaDMCConfig(table_code="circle"), 78, m, torch.Generator()).table.codes()
+    codes = codes.detach().double().numpy()
+    r = np.tanh(1.0)
+    assert np.allclose(codes[:, 0], np.repeat([-r, r], m)) and np.all(codes[:, 3:] == 0)
+    assert np.all(codes[[0, m], 1:3] == 0)  # the depot at the centre
+    theta = 2 * np.pi * np.arange(m - 1) / (m - 1)
+    for a in (0, 1):
+        assert np.allclose(
+            codes[a * m + 1 : (a + 1) * m, 1:3], r * np.stack([np.sin(theta), np.cos(theta)], 1)
+        )
+    for i in range(2 * m):
+        assert nearest_action(codes[i], codes, None) == i
+
+
+def test_table_code_needs_room_for_the_charger_part(tmp_path) -> None:
+    build_decoder(HaDMCConfig(table_code="binary", kappa1=4), 78, 8, torch.Generator())  # 1 + 3 fit
+    with pytest.raises(ConfigError, match=r"kappa1 \(4\) must be >= 5 for table_code 'binary' with m = 16"):
+        build_decoder(HaDMCConfig(table_code="binary", kappa1=4), 78, 16, torch.Generator())
+    with pytest.raises(ConfigError, match=r"kappa1 \(2\) must be >= 3 for table_code 'circle'"):
+        build_decoder(HaDMCConfig(table_code="circle", kappa1=2), 78, 4, torch.Generator())
+    with pytest.raises(ConfigError, match="table_code"):
+        HaDMCConfig(table_code="gray")
     out = tmp_path / "run"
     with pytest.raises(ConfigError, match="kappa1"):
-        train_hadmc("SA4", budget_config("smoke", 200, factored_table=True, kappa1=3), 0, out)
+        train_hadmc("SA4", budget_config("smoke", 200, table_code="binary", kappa1=3), 0, out)
     assert not out.exists()  # refused before anything is written
 
 

@@ -1,0 +1,51 @@
+"""The ``canonical_order`` option: the charging points relabelled clockwise around the depot.
+
+A deployment lists its charging points in the order they were drawn, which says nothing about
+where they are, so "charger to c_k" means a different place on every deployment and a fixed
+embedding table cannot give nearby points nearby rows. Relabelled by their clockwise angle around
+the depot from 12 o'clock (the order the PoIs are visited in), rank k means roughly the same
+direction everywhere, and the ``circle`` table code (``hadmc.decoder.table_rows``) can put rank k
+at that direction in z. The depot keeps rank 0. The ranks are read from the observation (the
+charging points' positions, fixed over a deployment), so the policy still acts from it alone:
+the networks see the observation with the charging-point blocks in rank order (``permute_obs``,
+inside ``hadmc.features.DecisionFeatures``), the decoder picks a row in rank order, and
+``env_rows`` maps it back to the env's joint action. Ties in angle keep the env's order.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import torch
+
+from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
+
+
+def _cp0(obs_dim: int, m: int) -> int:
+    return DRONE_SIZE + CHARGER_SIZE + POI_SIZE * poi_count(obs_dim, m)
+
+
+def clockwise_ranks(obs: torch.Tensor, m: int) -> torch.Tensor:
+    """(B, obs_dim) -> (B, m) long: entry k is the env index of the charging point of rank k."""
+    cp0 = _cp0(obs.shape[-1], m)
+    xy = obs[:, cp0 : cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)[..., :2].double()
+    d = xy - xy[:, :1]  # around the depot, which is charging point 0
+    angle = torch.remainder(torch.atan2(d[..., 0], d[..., 1]), 2 * math.pi)  # clockwise from +y
+    angle[:, 0] = -1.0  # the depot first
+    return torch.sort(angle, dim=1, stable=True).indices
+
+
+def permute_obs(obs: torch.Tensor, m: int) -> torch.Tensor:
+    """The observation with its charging-point blocks in rank order (the rest unchanged)."""
+    cp0 = _cp0(obs.shape[-1], m)
+    ranks = clockwise_ranks(obs, m)
+    cps = obs[:, cp0 : cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)
+    ordered = torch.gather(cps, 1, ranks.unsqueeze(-1).expand(-1, -1, CP_SIZE))
+    return torch.cat([obs[:, :cp0], ordered.reshape(obs.shape[0], -1), obs[:, cp0 + CP_SIZE * m :]], dim=1)
+
+
+def env_rows(obs: np.ndarray, m: int) -> np.ndarray:
+    """(2m,) int: the env's joint action of each row in rank order, m a + ranks[k] for row m a + k."""
+    ranks = clockwise_ranks(torch.as_tensor(obs, dtype=torch.float32).reshape(1, -1), m)[0].numpy()
+    return np.concatenate([ranks, m + ranks])

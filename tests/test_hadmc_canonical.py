@@ -1,0 +1,102 @@
+"""The canonical_order option: charging points ranked clockwise, read from the observation."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from baselines.common.seeding import make_generators
+from baselines.common.time_map import TimeMap
+from drone_charger_marl.deployment import clockwise_angle
+from drone_charger_marl.episodes import replay_stages, run_episode
+from drone_charger_marl.errors import ConfigError
+from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.standard_set import load_deployments
+from hadmc.agent import HaDMCAgent, decode_action
+from hadmc.canonical import clockwise_ranks, env_rows, permute_obs
+from hadmc.config import HaDMCConfig, budget_config
+from hadmc.features import DecisionFeatures
+from hadmc.policy import HaDMCPolicy
+from hadmc.shield import Shield
+from hadmc.trainer import train_hadmc
+
+
+def _observations(scenario: str, count: int = 5) -> tuple[list, np.ndarray]:
+    deps = load_deployments(scenario, "test")[:count]
+    env = JointEnv(deployments=deps)
+    return deps, np.stack([env.reset(options={"deployment": d})[0] for d in deps])
+
+
+@pytest.mark.parametrize("scenario", ["SA1", "SR4"])
+def test_ranks_are_the_clockwise_order_around_the_depot_read_from_the_observation(scenario: str) -> None:
+    deps, obs = _observations(scenario)
+    ranks = clockwise_ranks(torch.as_tensor(obs), deps[0].m).numpy()
+    for d, o, r in zip(deps, obs, ranks):
+        centre = tuple(d.cp_xy[0])
+        expected = [0] + sorted(range(1, d.m), key=lambda k: clockwise_angle(*d.cp_xy[k], centre))
+        assert r.tolist() == expected
+        rows = env_rows(o, d.m)
+        assert sorted(rows.tolist()) == list(range(2 * d.m))  # a relabelling of the joint actions
+        assert rows.tolist() == expected + [d.m + k for k in expected]
+
+
+def test_features_see_the_charging_points_in_rank_order() -> None:
+    deps, obs = _observations("SA4")
+    shield = Shield.from_params(deps[0].m, deps[0].params)
+    args = (obs.shape[1], deps[0].m, shield.area_size, shield.capacity, shield.tau_scale, True)
+    raw = torch.as_tensor(obs)
+    ordered = permute_obs(raw, deps[0].m)
+    assert not torch.equal(ordered, raw) and torch.equal(ordered.sort(dim=1).values, raw.sort(dim=1).values)
+    assert torch.allclose(DecisionFeatures(*args, canonical=True)(raw), DecisionFeatures(*args)(ordered))
+
+
+def _agent(scenario: str, **options) -> tuple[HaDMCAgent, list]:
+    deps = load_deployments(scenario, "test")[:3]
+    cfg = HaDMCConfig(
+        shield=True, decision_features=True, canonical_order=True, table_code="circle", **options
+    )
+    env = JointEnv(deployments=deps)
+    ranges = TimeMap.from_params(env.m, deps[0].params)
+    shield = Shield.from_params(env.m, deps[0].params)
+    return HaDMCAgent(
+        cfg, env.observation_space.shape[0], ranges, make_generators(0), torch.device("cpu"), shield
+    ), deps
+
+
+def test_a_row_in_rank_order_decodes_to_its_env_action_and_exploration_stores_it() -> None:
+    agent, deps = _agent("SR2", random_action_prob=1.0, exploration_noise=0.0)
+    m, codes = agent.ranges.m, agent.decoder.codes_np()
+    env = JointEnv(deployments=deps)
+    obs, info = env.reset(options={"deployment": deps[0]})
+    rows = env_rows(obs, m)
+    x = np.zeros(agent.cfg.x_dim)
+    for row in range(2 * m):
+        latent = np.concatenate([codes[row], x])
+        a_dis, _ = decode_action(agent.cfg, agent.decoder, agent.ranges, None, latent, None, obs)
+        assert a_dis == rows[row]
+    seen = set()
+    for _ in range(200):  # random joint actions: the stored latent is that action's row
+        (a_dis, _), latent = agent.explore(obs, info["action_mask"])
+        row = int(np.argmin(((codes - latent[: agent.cfg.kappa1]) ** 2).sum(1)))
+        assert rows[row] == a_dis
+        seen.add(a_dis)
+    assert len(seen) > 1
+
+
+def test_canonical_order_needs_decision_features_and_no_demonstrations() -> None:
+    with pytest.raises(ConfigError, match="canonical_order .* needs decision_features"):
+        HaDMCConfig(canonical_order=True)
+    with pytest.raises(ConfigError, match="canonical_order .* demonstrations"):
+        HaDMCConfig(canonical_order=True, decision_features=True, demonstrations="GRD-ED")
+
+
+def test_a_canonical_run_trains_and_its_policy_file_replays(tmp_path) -> None:
+    cfg = budget_config(
+        "smoke", 600, shield=True, decision_features=True, canonical_order=True, table_code="circle"
+    )
+    result = train_hadmc("SR1", cfg, 0, tmp_path / "run", progress=False)
+    policy = HaDMCPolicy(result.policy_path)
+    for d in load_deployments("SR1", "test")[:3]:
+        episode = run_episode(policy, d)
+        assert episode.stages and replay_stages(d, episode.stages) == episode.metrics
