@@ -156,6 +156,7 @@ class HaDMCAgent:
             target_noise=cfg.target_noise,
             target_noise_clip=cfg.target_noise_clip,
             bc_alpha=cfg.bc_alpha,
+            pretanh_penalty=cfg.pretanh_penalty,
         )
         self.td3 = TD3(actor, critic, hp, gens.torch, device)
         self.latent_dim = cfg.kappa1 + cfg.x_dim

@@ -165,6 +165,11 @@ class HaDMCConfig:
     drone's energy next runs short if it observes on, each PoI for tau_max (the nearest charging
     point of the first PoI GRD's test fails at, one-hot, and how many PoIs until then;
     ``hadmc.features``): the point to send the charger ahead to. Off by default."""
+    pretanh_penalty: float = 0.0
+    """Learner-side, not the paper's: the actor's loss also gets this times mean(pre^2), pre = the
+    actor's z and x before tanh (``baselines.common.td3.TD3Hyperparameters.pretanh_penalty``), so
+    that the heads do not settle on tanh's flat tails, where the critic's gradient vanishes and a
+    policy that learnt to stall cannot unlearn it. 0 (the paper's TD3 loss)."""
     random_action_prob: float = 0.0
     """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
     drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
@@ -214,7 +219,7 @@ class HaDMCConfig:
         for name in ("alpha1", "alpha2"):
             if not 0 < getattr(self, name) < 1:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1) (the paper's range).")
-        for name in ("exploration_noise", "target_noise", "target_noise_clip", "bc_alpha"):
+        for name in ("exploration_noise", "target_noise", "target_noise_clip", "bc_alpha", "pretanh_penalty"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
         if not 0 <= self.latent_percentile < 50:

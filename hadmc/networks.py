@@ -32,9 +32,14 @@ class LatentActor(nn.Module):
         self.z_head = nn.Linear(hidden[-1], z_dim)
         self.x_head = nn.Linear(hidden[-1], x_dim)
 
-    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+    def pre_tanh(self, obs: torch.Tensor) -> torch.Tensor:
+        """The heads' outputs before tanh, ``[z, x]`` (what ``TD3Hyperparameters.pretanh_penalty``
+        keeps out of tanh's flat tails)."""
         h = self.trunk(self.features(obs))
-        return torch.cat([torch.tanh(self.z_head(h)), torch.tanh(self.x_head(h))], dim=-1)
+        return torch.cat([self.z_head(h), self.x_head(h)], dim=-1)
+
+    def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        return torch.tanh(self.pre_tanh(obs))
 
 
 class FeatureTwinCritic(TwinCritic):

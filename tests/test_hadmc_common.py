@@ -16,6 +16,7 @@ from baselines.common.replay import NStepWriter, ReplayBuffer
 from baselines.common.seeding import make_generators
 from baselines.common.td3 import TD3, TD3Hyperparameters, soft_update
 from drone_charger_marl.errors import CheckpointError, ConfigError
+from hadmc.networks import LatentActor
 
 torch.set_num_threads(1)  # as in training: tiny networks are slower with threads on a shared 2-core machine
 
@@ -198,6 +199,39 @@ def test_td3_critic_learns_the_terminal_reward() -> None:
     assert float((q1 - 2.5).abs().max()) < 0.1 and float((q2 - 2.5).abs().max()) < 0.1
 
 
+@pytest.mark.parametrize("penalty", [0.0, 0.1])
+def test_pretanh_penalty_brings_a_saturated_actor_back_where_the_critic_moves_it(penalty: float) -> None:
+    """An actor stuck far out on tanh's tail: its gradient through the critic vanishes, so plain TD3
+    leaves it there; the penalty pulls its pre-activations back."""
+    gen = torch.Generator().manual_seed(0)
+    actor = LatentActor(3, 1, 1, (16,))
+    kaiming_init(actor, gen)
+    with torch.no_grad():
+        actor.z_head.bias.fill_(12.0)
+        actor.x_head.bias.fill_(-12.0)
+    critic = TwinCritic(3, 2, (16,))
+    kaiming_init(critic, gen)
+    hp = TD3Hyperparameters(1e-2, 1e-3, 0.9, 5e-3, 1, 0.2, 0.5, pretanh_penalty=penalty)
+    td3 = TD3(actor, critic, hp, gen, torch.device("cpu"))
+    batch = _batch()
+    before = actor.pre_tanh(batch["obs"]).abs().mean().item()
+    for _ in range(300):
+        td3.update(batch)
+    after = actor.pre_tanh(batch["obs"]).abs().mean().item()
+    assert torch.equal(actor(batch["obs"]), torch.tanh(actor.pre_tanh(batch["obs"])))
+    if penalty:
+        assert after < 0.5 * before
+    else:
+        assert after > 0.9 * before
+
+
+def test_pretanh_penalty_needs_an_actor_that_exposes_it() -> None:
+    hp = TD3Hyperparameters(1e-3, 1e-3, 0.9, 5e-3, 1, 0.2, 0.5, pretanh_penalty=0.1)
+    actor = torch.nn.Sequential(mlp(3, 2, (16,)), torch.nn.Tanh())
+    with pytest.raises(ConfigError, match=r"pretanh_penalty \(0.1\) needs an actor with pre_tanh"):
+        TD3(actor, TwinCritic(3, 2, (16,)), hp, torch.Generator(), torch.device("cpu"))
+
+
 def test_soft_update_interpolates() -> None:
     a, b = torch.nn.Linear(2, 2), torch.nn.Linear(2, 2)
     expected = [0.75 * pa + 0.25 * pb for pa, pb in zip(a.parameters(), b.parameters(), strict=True)]
@@ -206,7 +240,8 @@ def test_soft_update_interpolates() -> None:
 
 
 @pytest.mark.parametrize(
-    ("field", "value"), [("gamma", 0.0), ("tau", 1.5), ("policy_delay", 0), ("target_noise", -1.0)]
+    ("field", "value"),
+    [("gamma", 0.0), ("tau", 1.5), ("policy_delay", 0), ("target_noise", -1.0), ("pretanh_penalty", -0.1)],
 )
 def test_td3_hyperparameters_validated(field: str, value: float) -> None:
     kwargs = dict(

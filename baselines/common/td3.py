@@ -47,6 +47,10 @@ class TD3Hyperparameters:
     bc_alpha: float = 2.5
     """TD3+BC's alpha, used only when ``update`` gets demonstrations: the Q term's weight relative
     to the behaviour-cloning term, after Q is normalised by its mean magnitude (larger: less cloning)."""
+    pretanh_penalty: float = 0.0
+    """Weight of mean(pre^2) in the actor's loss, pre = the actor's outputs before tanh (the actor
+    must have ``pre_tanh(obs)``): keeps them off tanh's flat tails, where the critic's gradient no
+    longer moves the actor. 0: TD3's loss."""
 
     def __post_init__(self) -> None:
         for name in ("actor_lr", "critic_lr", "tau"):
@@ -55,6 +59,8 @@ class TD3Hyperparameters:
                 raise ConfigError(f"{name} ({value!r}) must be in (0, 1].")
         if not 0 < self.gamma <= 1:
             raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
+        if not self.pretanh_penalty >= 0:
+            raise ConfigError(f"pretanh_penalty ({self.pretanh_penalty!r}) must be >= 0.")
         if (
             isinstance(self.policy_delay, bool)
             or not isinstance(self.policy_delay, int)
@@ -77,6 +83,11 @@ class TD3:
         generator: torch.Generator,
         device: torch.device,
     ) -> None:
+        if hp.pretanh_penalty > 0 and not hasattr(actor, "pre_tanh"):
+            raise ConfigError(
+                f"pretanh_penalty ({hp.pretanh_penalty!r}) needs an actor with pre_tanh(obs); "
+                f"{type(actor).__name__} has none."
+            )
         self.hp = hp
         self.device = device
         self.generator = generator
@@ -121,7 +132,11 @@ class TD3:
         self.critic_updates += 1
         out = {"losses/critic": critic_loss.item(), "losses/q1_mean": q1.mean().item()}
         if self.critic_updates % self.hp.policy_delay == 0:
-            pi = self.actor(obs)
+            if self.hp.pretanh_penalty > 0:
+                pre = self.actor.pre_tanh(obs)
+                pi, penalty = torch.tanh(pre), self.hp.pretanh_penalty * pre.pow(2).mean()
+            else:
+                pi, penalty = self.actor(obs), 0.0
             q = self.critic.q1_value(obs, pi)
             if demo is None:
                 actor_loss = -q.mean()
@@ -135,6 +150,7 @@ class TD3:
                 lam = self.hp.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
                 actor_loss = -lam * q.mean() + bc
                 self.last_bc_loss = bc.item()
+            actor_loss = actor_loss + penalty
             self.actor_opt.zero_grad(set_to_none=True)
             actor_loss.backward()
             self.actor_opt.step()
