@@ -40,6 +40,11 @@ def poi_count(obs_dim: int, m: int) -> int:
     return (obs_dim - DRONE_SIZE - CHARGER_SIZE - CP_SIZE * m) // POI_SIZE
 
 
+def charging_points_start(obs_dim: int, m: int) -> int:
+    """Where the m charging-point blocks begin in an observation of length ``obs_dim``."""
+    return DRONE_SIZE + CHARGER_SIZE + POI_SIZE * poi_count(obs_dim, m)
+
+
 def observation_space(n: int, m: int) -> spaces.Box:
     size = observation_size(n, m)
     high = np.full(size, 1.0, dtype=np.float32)

@@ -19,29 +19,32 @@ import math
 import numpy as np
 import torch
 
-from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
+from drone_charger_marl.observation import CP_SIZE, charging_points_start
 
 
-def _cp0(obs_dim: int, m: int) -> int:
-    return DRONE_SIZE + CHARGER_SIZE + POI_SIZE * poi_count(obs_dim, m)
+def _blocks(obs: torch.Tensor, m: int) -> tuple[int, torch.Tensor]:
+    """Where the charging-point blocks start, and the blocks as (B, m, CP_SIZE)."""
+    cp0 = charging_points_start(obs.shape[-1], m)
+    return cp0, obs[:, cp0 : cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)
 
 
-def clockwise_ranks(obs: torch.Tensor, m: int) -> torch.Tensor:
-    """(B, obs_dim) -> (B, m) long: entry k is the env index of the charging point of rank k."""
-    cp0 = _cp0(obs.shape[-1], m)
-    xy = obs[:, cp0 : cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)[..., :2].double()
+def _ranks(cps: torch.Tensor) -> torch.Tensor:
+    xy = cps[..., :2].double()
     d = xy - xy[:, :1]  # around the depot, which is charging point 0
     angle = torch.remainder(torch.atan2(d[..., 0], d[..., 1]), 2 * math.pi)  # clockwise from +y
     angle[:, 0] = -1.0  # the depot first
     return torch.sort(angle, dim=1, stable=True).indices
 
 
+def clockwise_ranks(obs: torch.Tensor, m: int) -> torch.Tensor:
+    """(B, obs_dim) -> (B, m) long: entry k is the env index of the charging point of rank k."""
+    return _ranks(_blocks(obs, m)[1])
+
+
 def permute_obs(obs: torch.Tensor, m: int) -> torch.Tensor:
     """The observation with its charging-point blocks in rank order (the rest unchanged)."""
-    cp0 = _cp0(obs.shape[-1], m)
-    ranks = clockwise_ranks(obs, m)
-    cps = obs[:, cp0 : cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)
-    ordered = torch.gather(cps, 1, ranks.unsqueeze(-1).expand(-1, -1, CP_SIZE))
+    cp0, cps = _blocks(obs, m)
+    ordered = torch.gather(cps, 1, _ranks(cps).unsqueeze(-1).expand(-1, -1, CP_SIZE))
     return torch.cat([obs[:, :cp0], ordered.reshape(obs.shape[0], -1), obs[:, cp0 + CP_SIZE * m :]], dim=1)
 
 

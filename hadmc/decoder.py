@@ -19,7 +19,7 @@ from torch import nn
 
 from baselines.common.networks import mlp
 from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
+from drone_charger_marl.observation import CP_SIZE, charging_points_start
 
 POSITION_ATOL = 1e-6
 """Two normalised positions within this distance (per coordinate) are the same point."""
@@ -87,7 +87,7 @@ def nearest_action(z: np.ndarray, codes: np.ndarray, mask: np.ndarray | None) ->
 def charging_point_here(obs: np.ndarray, m: int) -> np.ndarray:
     """Boolean mask over the m charging points: the one the drone stands at (if any), read from
     ``obs`` (the drone's x/A, y/A first, the charging points' x/A, y/A last)."""
-    cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * poi_count(obs.shape[0], m)
+    cp0 = charging_points_start(obs.shape[0], m)
     cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2]
     return np.all(np.abs(cps - obs[:2]) <= POSITION_ATOL, axis=1)
 
