@@ -83,7 +83,7 @@ def refine_mask(
     if obs is None:
         return mask
     if shield is not None:  # first: charging in place may be the only way on from a dead end
-        mask = shield.refine(obs, mask, visited)
+        mask = shield.refine(obs, mask, visited, cfg.defer_charging)
     if cfg.mask_idle_rendezvous:
         mask = forbid_idle_rendezvous(obs, mask, m)
     return mask

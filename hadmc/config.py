@@ -122,6 +122,12 @@ class HaDMCConfig:
     points visited since the last observation and forbids charging there again (a round trip with
     no observation is never needed), raising a charge to the least that lets the drone observe on or
     reach a charging point not yet visited (``hadmc.shield.Visits``). Off by default."""
+    defer_charging: bool = False
+    """Learner-side, not the paper's; needs ``shield``: the drone may not go to charge while GRD's
+    test passes, i.e. while it can observe p_{i+1} for tau_max and still reach a charging point
+    (``hadmc.shield.Shield.refine``). Not lossless: a schedule that charges early, where the
+    charger already stands, loses that move; GRD's and GRD-ED's schedules (0.69-0.75 and 0.88-0.94
+    of the optimum) keep all of theirs. Off by default."""
     decision_features: bool = False
     """Learner-side, not the paper's: actor and critic also read travel energies and times computed
     from the observation (per charging point: flight to it and from it to the next target, the
@@ -234,6 +240,8 @@ class HaDMCConfig:
         check_rate_reference(self.rate_reference, self.potential_shaping)
         if self.shield_memory and not self.shield:
             raise ConfigError("shield_memory (True) needs shield (False); set shield=True as well.")
+        if self.defer_charging and not self.shield:
+            raise ConfigError("defer_charging (True) needs shield (False); set shield=True as well.")
         if self.demonstrations not in ("", "GRD-ED"):  # hadmc.demonstrations.DEMONSTRATORS
             raise ConfigError(f"demonstrations ({self.demonstrations!r}) must be '' (none) or 'GRD-ED'.")
         if self.lookahead_features and not self.decision_features:

@@ -66,6 +66,7 @@ class _State:
     gamma_c: float
     cps: np.ndarray
     tau_min: float
+    tau_max: float
 
 
 class Visits:
@@ -136,6 +137,7 @@ class Shield:
             gamma_c=float(obs[DRONE_SIZE + 5]) * C.GAMMA_C,
             cps=obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2].astype(np.float64) * a,
             tau_min=float(obs[poi + 2]) * self.tau_scale,
+            tau_max=float(obs[poi + 3]) * self.tau_scale,
         )
 
     @staticmethod
@@ -179,10 +181,18 @@ class Shield:
         return self._min_charge_time(self._read(obs), k, visited)
 
     def refine(
-        self, obs: np.ndarray, mask: np.ndarray | None, visited: np.ndarray | None = None
+        self,
+        obs: np.ndarray,
+        mask: np.ndarray | None,
+        visited: np.ndarray | None = None,
+        defer: bool = False,
     ) -> np.ndarray | None:
         """``mask`` without the observe rows (a_dis >= m) when observing cannot be survived, and
         without the charge rows (a_dis < m) once every PoI is observed and the env allows flying home.
+
+        With ``defer`` (``HaDMCConfig.defer_charging``; not lossless) the charge rows are forbidden
+        too while GRD's test passes: the drone can observe p_{i+1} for tau_max and still reach a
+        charging point.
 
         With ``visited`` (``Visits``), the charge rows of those charging points are forbidden too,
         unless that alone would leave nothing allowed. If the rest would leave nothing allowed,
@@ -200,6 +210,9 @@ class Shield:
             refined[self.m :] = 0
             if not refined.any():
                 return mask
+        elif defer and self._max_observe_time(s) >= s.tau_max - MARGIN and refined[self.m :].any():
+            refined[: self.m] = 0
+            return refined
         if visited is not None:
             unvisited = np.array(refined, copy=True)
             unvisited[: self.m][visited] = 0

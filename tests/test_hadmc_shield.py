@@ -9,6 +9,7 @@ import torch
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
 from baselines.grd import grd_decision
+from baselines.grd_ed import GRDEDPolicy
 from baselines.optimal import solve
 from drone_charger_marl import constants as C
 from drone_charger_marl.env import CHARGER, DRONE
@@ -236,3 +237,32 @@ def test_a_policy_with_shield_memory_remembers_within_an_episode_only(tmp_path) 
     assert visited is not None and visited.shape == (4,)
     replayed = replay_stages(d, first.stages)
     assert replayed["objective"] == first.metrics["objective"]
+
+
+@pytest.mark.parametrize("scenario", ["SA1", "SA3", "SR4"])
+def test_defer_charging_forbids_charging_exactly_while_grds_test_passes(scenario: str) -> None:
+    """``defer_charging``: GRD-ED's every stage stays allowed (its route is GRD's), and a charge row
+    is allowed only in states where GRD itself would go to charge."""
+    deployments = load_deployments(scenario, "test")[:5]
+    env = JointEnv(deployments=deployments)
+    shield = _shield(env)
+    cfg = HaDMCConfig(shield=True, defer_charging=True)
+    forbidden = 0
+    for d in deployments:
+        record = run_episode(GRDEDPolicy(), d)
+        obs, info = env.reset(options={"deployment": d})
+        for stage in record.stages:
+            (a, tau), (ck, tau_c) = stage[DRONE], stage[CHARGER]
+            mask = refine_mask(cfg, env.m, shield, info["action_mask"], obs)
+            assert mask[env.m * int(a) + int(ck)] == 1, (d.id, stage)
+            grd_observes = grd_decision(env.sim)[0] == 1
+            if env.sim.done < env.sim.n and grd_observes:
+                assert not mask[: env.m].any(), (d.id, stage)
+                forbidden += 1
+            obs, _, term, _, info = env.step((env.m * int(a) + int(ck), np.array([tau if a else tau_c])))
+            if term:
+                break
+        assert info["metrics"]["success"]
+    assert forbidden > 0
+    with pytest.raises(ConfigError, match="defer_charging"):
+        HaDMCConfig(defer_charging=True)
