@@ -128,6 +128,14 @@ class HaDMCConfig:
     (``hadmc.shield.Shield.refine``). Not lossless: a schedule that charges early, where the
     charger already stands, loses that move; GRD's and GRD-ED's schedules (0.69-0.75 and 0.88-0.94
     of the optimum) keep all of theirs. Off by default."""
+    full_observation: bool = False
+    """Learner-side, not the paper's: every observation lasts tau_max (the top of the time range;
+    the env clips it to p_{i+1}'s own tau_max, the shield to the survivable time), whatever the
+    decoded a_con; charging times are still the decoder's. Why: observing p_i one time unit longer
+    adds 1 / sum_j tau_max_j to u(E) and 1 to t(E), which raises u / t whenever u / t is below
+    1 / sum_j tau_max_j, and every schedule's is (u <= sum_i tau_i / sum_j tau_max_j and t >
+    sum_i tau_i); only the energy it costs (more charging, perhaps another stop) can make a shorter
+    observation better. Not lossless. Off by default."""
     decision_features: bool = False
     """Learner-side, not the paper's: actor and critic also read travel energies and times computed
     from the observation (per charging point: flight to it and from it to the next target, the

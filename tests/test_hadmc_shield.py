@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 import torch
@@ -18,7 +20,7 @@ from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, refine_mask
-from hadmc.config import HaDMCConfig
+from hadmc.config import HaDMCConfig, budget_config
 from hadmc.policy import HaDMCPolicy
 from hadmc.shield import MARGIN, Shield, Visits
 from hadmc.trainer import train_hadmc
@@ -266,3 +268,33 @@ def test_defer_charging_forbids_charging_exactly_while_grds_test_passes(scenario
     assert forbidden > 0
     with pytest.raises(ConfigError, match="defer_charging"):
         HaDMCConfig(defer_charging=True)
+
+
+def test_full_observation_observes_for_tau_max_unless_the_shield_caps_it(tmp_path) -> None:
+    """A policy trained with ``full_observation`` (and ``defer_charging``) observes each PoI for its
+    tau_max, or for the survivable time where that is less; without it the decoded taus vary."""
+    cfg = budget_config("smoke", 600, shield=True, defer_charging=True, full_observation=True)
+    policy = HaDMCPolicy(train_hadmc("SR1", cfg, 0, tmp_path / "run", progress=False).policy_path)
+    deployments = load_deployments("SR1", "test")[:3]
+    env = JointEnv(deployments=deployments)
+    shield, observed = _shield(env), 0
+    for d in deployments:
+        stages = run_episode(policy, d).stages
+        obs, info = env.reset(options={"deployment": d})
+        for stage in stages:
+            (a, tau), (ck, tau_c) = stage[DRONE], stage[CHARGER]
+            if a == 1 and env.sim.done < env.sim.n:
+                expected = min(env.sim.tau_max[env.sim.done], shield.max_observe_time(obs) - MARGIN)
+                assert tau == pytest.approx(max(expected, env.sim.tau_min[env.sim.done])), (d.id, stage)
+                observed += 1
+            obs, _, term, _, info = env.step((env.m * int(a) + int(ck), np.array([tau if a else tau_c])))
+            if term:
+                break
+    assert observed > 0
+    plain = HaDMCPolicy(
+        train_hadmc(
+            "SR1", dataclasses.replace(cfg, full_observation=False), 0, tmp_path / "plain", progress=False
+        ).policy_path
+    )
+    taus = [s[DRONE][1] for d in deployments for s in run_episode(plain, d).stages if s[DRONE][0] == 1]
+    assert len(set(np.round(taus, 6))) > 3
