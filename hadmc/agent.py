@@ -67,6 +67,8 @@ def decode_action(
     time = ranges.to_time(a_dis, u)
     if cfg.full_observation and a_dis >= ranges.m:  # tau_max: the env clips to p_{i+1}'s own
         time = ranges.observe[1]
+    if cfg.full_charge and a_dis < ranges.m:  # a full battery: the env caps tau~ there
+        time = ranges.charge[1]
     if shield is not None and obs is not None:
         time = shield.clamp_time(obs, a_dis, time, visited)
     return a_dis, time

@@ -136,6 +136,13 @@ class HaDMCConfig:
     1 / sum_j tau_max_j, and every schedule's is (u <= sum_i tau_i / sum_j tau_max_j and t >
     sum_i tau_i); only the energy it costs (more charging, perhaps another stop) can make a shorter
     observation better. Not lossless. Off by default."""
+    full_charge: bool = False
+    """Learner-side, not the paper's: every charge fills the battery (the top of the time range;
+    the env caps tau~ at a full battery), whatever the decoded a_con, as GRD and GRD-ED charge.
+    Why: the energy a schedule needs is charged at gamma_c whatever the stops, so a partial charge
+    saves no charging time overall but brings the next stop, with its detour and wait, sooner.
+    Not lossless (a last stop need not fill up). With ``full_observation`` as well, the decoded
+    a_con is never used: HaDMC then chooses only the joint discrete action. Off by default."""
     decision_features: bool = False
     """Learner-side, not the paper's: actor and critic also read travel energies and times computed
     from the observation (per charging point: flight to it and from it to the next target, the

@@ -270,14 +270,17 @@ def test_defer_charging_forbids_charging_exactly_while_grds_test_passes(scenario
         HaDMCConfig(defer_charging=True)
 
 
-def test_full_observation_observes_for_tau_max_unless_the_shield_caps_it(tmp_path) -> None:
-    """A policy trained with ``full_observation`` (and ``defer_charging``) observes each PoI for its
-    tau_max, or for the survivable time where that is less; without it the decoded taus vary."""
-    cfg = budget_config("smoke", 600, shield=True, defer_charging=True, full_observation=True)
+def test_full_observation_and_full_charge_fix_the_times(tmp_path) -> None:
+    """A policy trained with ``full_observation`` (and ``defer_charging``, ``full_charge``) observes
+    each PoI for its tau_max, or for the survivable time where that is less, and charges to a full
+    battery; without it the decoded taus vary."""
+    cfg = budget_config(
+        "smoke", 600, shield=True, defer_charging=True, full_observation=True, full_charge=True
+    )
     policy = HaDMCPolicy(train_hadmc("SR1", cfg, 0, tmp_path / "run", progress=False).policy_path)
     deployments = load_deployments("SR1", "test")[:3]
     env = JointEnv(deployments=deployments)
-    shield, observed = _shield(env), 0
+    shield, observed, charged = _shield(env), 0, 0
     for d in deployments:
         stages = run_episode(policy, d).stages
         obs, info = env.reset(options={"deployment": d})
@@ -287,13 +290,21 @@ def test_full_observation_observes_for_tau_max_unless_the_shield_caps_it(tmp_pat
                 expected = min(env.sim.tau_max[env.sim.done], shield.max_observe_time(obs) - MARGIN)
                 assert tau == pytest.approx(max(expected, env.sim.tau_min[env.sim.done])), (d.id, stage)
                 observed += 1
+            elif a == 0:
+                arrival = env.sim.energy - C.GAMMA_F * env.sim.t_drone[env.sim.pos][ck]
+                assert tau_c == pytest.approx((env.sim.capacity - arrival) / C.GAMMA_C), (d.id, stage)
+                charged += 1
             obs, _, term, _, info = env.step((env.m * int(a) + int(ck), np.array([tau if a else tau_c])))
             if term:
                 break
-    assert observed > 0
+    assert observed > 0 and charged > 0
     plain = HaDMCPolicy(
         train_hadmc(
-            "SR1", dataclasses.replace(cfg, full_observation=False), 0, tmp_path / "plain", progress=False
+            "SR1",
+            dataclasses.replace(cfg, full_observation=False, full_charge=False),
+            0,
+            tmp_path / "plain",
+            progress=False,
         ).policy_path
     )
     taus = [s[DRONE][1] for d in deployments for s in run_episode(plain, d).stages if s[DRONE][0] == 1]
