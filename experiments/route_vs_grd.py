@@ -43,7 +43,8 @@ def diagnose(episodes: list) -> dict[str, float]:
                 charges += 1
                 early += int(decision is not None and decision[0] == 1)
                 if sim.done < sim.n:
-                    nxt, best, t = sim.m + sim.done, nearest_cp(sim, sim.m + sim.done), sim.t_drone
+                    nxt, t = sim.m + sim.done, sim.t_drone
+                    best = nearest_cp(sim, nxt)
                     before_last += 1
                     at_nearest += int(ck == best)
                     detour += t[sim.pos][ck] + t[ck][nxt] - t[sim.pos][best] - t[best][nxt]

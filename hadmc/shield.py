@@ -202,15 +202,16 @@ class Shield:
             return mask
         s = self._read(obs)
         refined = np.array(mask, copy=True)
+        longest = self._max_observe_time(s)
         if s.done >= s.n:  # all observed: once the env allows flying home, only that is left
             if refined[self.m :].any():
                 refined[: self.m] = 0
                 return refined
-        elif self._max_observe_time(s) + MARGIN < s.tau_min:
+        elif longest + MARGIN < s.tau_min:
             refined[self.m :] = 0
             if not refined.any():
                 return mask
-        elif defer and self._max_observe_time(s) >= s.tau_max - MARGIN and refined[self.m :].any():
+        elif defer and longest >= s.tau_max - MARGIN and refined[self.m :].any():
             refined[: self.m] = 0
             return refined
         if visited is not None:
