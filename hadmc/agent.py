@@ -59,7 +59,7 @@ def decode_action(
     visited = visits.update(obs, ranges.m) if visits is not None and obs is not None else None
     mask = refine_mask(cfg, ranges.m, shield, mask, obs, visited)
     if cfg.canonical_order and obs is not None:  # the table's rows in rank order, mapped back
-        rows = env_rows(obs, ranges.m)
+        rows = env_rows(obs, ranges.m, cfg.canonical_key)
         a_row, u = decoder.decode_one(latent, None if mask is None else mask[rows], cfg.kappa1)
         a_dis = int(rows[a_row])
     else:
@@ -110,6 +110,7 @@ def build_features(cfg: HaDMCConfig, obs_dim: int, constants: Shield | None) -> 
         constants.tau_scale,
         cfg.lookahead_features,
         cfg.canonical_order,
+        cfg.canonical_key,
     )
 
 
@@ -206,7 +207,11 @@ class HaDMCAgent:
             mask = refine_mask(self.cfg, self.ranges.m, self.shield, mask, obs, visited)
             allowed = np.flatnonzero(mask) if mask.any() else np.arange(len(mask))
             a = int(self.gens.numpy.choice(allowed))
-            row = int(np.flatnonzero(env_rows(obs, self.ranges.m) == a)[0]) if self.cfg.canonical_order else a
+            row = (
+                int(np.flatnonzero(env_rows(obs, self.ranges.m, self.cfg.canonical_key) == a)[0])
+                if self.cfg.canonical_order
+                else a
+            )
             z = self.decoder.codes_np()[row]
             x = self.gens.numpy.uniform(-1.0, 1.0, size=self.cfg.x_dim)
             latent = np.concatenate([z, x]).astype(np.float32)

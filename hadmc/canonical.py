@@ -10,6 +10,12 @@ charging points' positions, fixed over a deployment), so the policy still acts f
 the networks see the observation with the charging-point blocks in rank order (``permute_obs``,
 inside ``hadmc.features.DecisionFeatures``), the decoder picks a row in rank order, and
 ``env_rows`` maps it back to the env's joint action. Ties in angle keep the env's order.
+
+``canonical_key`` "detour" ranks them instead, per state, by the drone's flight through each point:
+from where it stands to c_k and on to its next target (p_{i+1}, or the depot once all are
+observed), shortest first. Rank 0 is then the cheapest place to charge at this stage, wherever the
+deployment put it: the point an agent that charges from here needs most often, but a different
+place from one stage to the next, so rank k no longer names a direction. Ties keep the env's order.
 """
 
 from __future__ import annotations
@@ -19,7 +25,9 @@ import math
 import numpy as np
 import torch
 
+from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.observation import CP_SIZE, charging_points_start
+from hadmc.config import CANONICAL_KEYS
 
 
 def _blocks(obs: torch.Tensor, m: int) -> tuple[int, torch.Tensor]:
@@ -28,7 +36,11 @@ def _blocks(obs: torch.Tensor, m: int) -> tuple[int, torch.Tensor]:
     return cp0, obs[:, cp0 : cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)
 
 
-def _ranks(cps: torch.Tensor) -> torch.Tensor:
+def _ranks(obs: torch.Tensor, cps: torch.Tensor, key: str) -> torch.Tensor:
+    if key == "detour":
+        return _detour_ranks(obs, cps)
+    if key != "angle":
+        raise ConfigError(f"key ({key!r}) must be one of {CANONICAL_KEYS}.")
     xy = cps[..., :2].double()
     d = xy - xy[:, :1]  # around the depot, which is charging point 0
     angle = torch.remainder(torch.atan2(d[..., 0], d[..., 1]), 2 * math.pi)  # clockwise from +y
@@ -36,19 +48,28 @@ def _ranks(cps: torch.Tensor) -> torch.Tensor:
     return torch.sort(angle, dim=1, stable=True).indices
 
 
-def clockwise_ranks(obs: torch.Tensor, m: int) -> torch.Tensor:
+def _detour_ranks(obs: torch.Tensor, cps: torch.Tensor) -> torch.Tensor:
+    """The drone's position and next target are the observation's entries 0:2 and 5:7, in the
+    charging points' own units (x/A, y/A), so no deployment constant is needed to rank."""
+    xy = cps[..., :2].double()
+    here, target = obs[:, 0:2].double().unsqueeze(1), obs[:, 5:7].double().unsqueeze(1)
+    flight = torch.linalg.norm(xy - here, dim=-1) + torch.linalg.norm(xy - target, dim=-1)
+    return torch.sort(flight, dim=1, stable=True).indices
+
+
+def clockwise_ranks(obs: torch.Tensor, m: int, key: str = "angle") -> torch.Tensor:
     """(B, obs_dim) -> (B, m) long: entry k is the env index of the charging point of rank k."""
-    return _ranks(_blocks(obs, m)[1])
+    return _ranks(obs, _blocks(obs, m)[1], key)
 
 
-def permute_obs(obs: torch.Tensor, m: int) -> torch.Tensor:
+def permute_obs(obs: torch.Tensor, m: int, key: str = "angle") -> torch.Tensor:
     """The observation with its charging-point blocks in rank order (the rest unchanged)."""
     cp0, cps = _blocks(obs, m)
-    ordered = torch.gather(cps, 1, _ranks(cps).unsqueeze(-1).expand(-1, -1, CP_SIZE))
+    ordered = torch.gather(cps, 1, _ranks(obs, cps, key).unsqueeze(-1).expand(-1, -1, CP_SIZE))
     return torch.cat([obs[:, :cp0], ordered.reshape(obs.shape[0], -1), obs[:, cp0 + CP_SIZE * m :]], dim=1)
 
 
-def env_rows(obs: np.ndarray, m: int) -> np.ndarray:
+def env_rows(obs: np.ndarray, m: int, key: str = "angle") -> np.ndarray:
     """(2m,) int: the env's joint action of each row in rank order, m a + ranks[k] for row m a + k."""
-    ranks = clockwise_ranks(torch.as_tensor(obs, dtype=torch.float32).reshape(1, -1), m)[0].numpy()
+    ranks = clockwise_ranks(torch.as_tensor(obs, dtype=torch.float32).reshape(1, -1), m, key)[0].numpy()
     return np.concatenate([ranks, m + ranks])

@@ -24,6 +24,9 @@ TABLE_CODES = ("random", "binary", "circle")
 """The table's init (``HaDMCConfig.table_code``): the paper's N(0, 1) draws, or a code of the two
 agents' choices (``hadmc.decoder.table_rows``)."""
 
+CANONICAL_KEYS = ("angle", "detour")
+"""The charging points' rank orders ``HaDMCConfig.canonical_key`` may name (``hadmc.canonical``)."""
+
 
 @dataclasses.dataclass(frozen=True)
 class HaDMCConfig:
@@ -165,6 +168,10 @@ class HaDMCConfig:
     observation (``hadmc.canonical``): the networks see the observation and the features with the
     charging points in that order, and table row m a + k stands for the point of rank k. Off by
     default (the env's order, which says nothing about where a point is)."""
+    canonical_key: str = "angle"
+    """With ``canonical_order``, the order: "angle" (clockwise around the depot, the depot first; fixed
+    over a deployment) or "detour" (per state, by the drone's flight from where it stands through the
+    point to its next target, shortest first: rank 0 is the cheapest place to charge now)."""
     demonstrations: str = ""
     """Learner-side, not the paper's: before policy training, this non-learned scheduler plays one
     episode on each training deployment through the decoder (``hadmc.demonstrations``); TD3 then
@@ -268,6 +275,12 @@ class HaDMCConfig:
         if self.canonical_order and not self.decision_features:
             raise ConfigError(
                 "canonical_order (True) needs decision_features (False); set decision_features=True as well."
+            )
+        if self.canonical_key not in CANONICAL_KEYS:
+            raise ConfigError(f"canonical_key ({self.canonical_key!r}) must be one of {CANONICAL_KEYS}.")
+        if self.canonical_key != "angle" and not self.canonical_order:
+            raise ConfigError(
+                f"canonical_key ({self.canonical_key!r}) needs canonical_order (False); set canonical_order=True as well."
             )
         if self.canonical_order and self.demonstrations:
             raise ConfigError(

@@ -57,6 +57,7 @@ class DecisionFeatures(nn.Module):
         tau_scale: float,
         lookahead: bool = False,
         canonical: bool = False,
+        canonical_key: str = "angle",
     ) -> None:
         super().__init__()
         self.n = poi_count(obs_dim, m)
@@ -65,6 +66,8 @@ class DecisionFeatures(nn.Module):
         self.canonical = canonical
         """``canonical_order``: charging points in clockwise rank order (``hadmc.canonical``), in the
         observation passed on and in every per-point feature."""
+        self.canonical_key = canonical_key
+        """``canonical_key``: which rank order (``hadmc.config.CANONICAL_KEYS``)."""
         self.out_dim = obs_dim + feature_size(m, lookahead)
         self.poi0 = DRONE_SIZE + CHARGER_SIZE
         self.cp0 = self.poi0 + POI_SIZE * self.n
@@ -83,6 +86,7 @@ class DecisionFeatures(nn.Module):
             self.tau_scale,
             self.lookahead,
             self.canonical,
+            self.canonical_key,
         )
         for entry_key, _, out in _CACHE:
             if entry_key == key:
@@ -95,7 +99,7 @@ class DecisionFeatures(nn.Module):
     def _compute(self, obs: torch.Tensor) -> torch.Tensor:
         n, m, a, cap = self.n, self.m, self.area, self.capacity
         if self.canonical:
-            obs = permute_obs(obs, m)
+            obs = permute_obs(obs, m, self.canonical_key)
         here, target = obs[:, 0:2] * a, obs[:, 5:7] * a
         energy = obs[:, 2] * cap
         done = torch.round(obs[:, 4] * n).long()

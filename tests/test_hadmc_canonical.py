@@ -1,4 +1,5 @@
-"""The canonical_order option: charging points ranked clockwise, read from the observation."""
+"""The canonical_order option: charging points ranked clockwise (or by the drone's detour, per
+state), read from the observation."""
 
 from __future__ import annotations
 
@@ -41,6 +42,31 @@ def test_ranks_are_the_clockwise_order_around_the_depot_read_from_the_observatio
         assert rows.tolist() == expected + [d.m + k for k in expected]
 
 
+@pytest.mark.parametrize("scenario", ["SA2", "SR4"])
+def test_detour_ranks_order_the_points_by_the_drones_flight_through_them_to_its_next_target(
+    scenario: str,
+) -> None:
+    deps, obs = _observations(scenario)
+    rng = np.random.default_rng(0)
+    for d, o in zip(deps, obs):
+        area = d.params.area_size
+        for i in range(4):  # the drone at the depot (reset), then at PoI i - 1 heading for PoI i
+            if i:
+                o = o.copy()
+                o[0:2], o[5:7] = d.poi_xy[i - 1] / area, d.poi_xy[i] / area
+            here, target = o[0:2] * area, o[5:7] * area
+            flight = [np.linalg.norm(c - here) + np.linalg.norm(c - target) for c in d.cp_xy]
+            expected = np.argsort(flight, kind="stable").tolist()
+            assert clockwise_ranks(torch.as_tensor(o[None]), d.m, "detour")[0].tolist() == expected
+            assert env_rows(o, d.m, "detour").tolist() == expected + [d.m + k for k in expected]
+        assert expected != sorted(expected)  # not the env's order
+    mixed = obs.copy()
+    mixed[:, 0:2] = rng.uniform(0.0, 1.0, size=(len(obs), 2))  # a batch ranks row by row
+    batch = clockwise_ranks(torch.as_tensor(mixed), deps[0].m, "detour")
+    for row, o in zip(batch, mixed):
+        assert torch.equal(row, clockwise_ranks(torch.as_tensor(o[None]), deps[0].m, "detour")[0])
+
+
 def test_features_see_the_charging_points_in_rank_order() -> None:
     deps, obs = _observations("SA4")
     shield = Shield.from_params(deps[0].m, deps[0].params)
@@ -49,6 +75,12 @@ def test_features_see_the_charging_points_in_rank_order() -> None:
     ordered = permute_obs(raw, deps[0].m)
     assert not torch.equal(ordered, raw) and torch.equal(ordered.sort(dim=1).values, raw.sort(dim=1).values)
     assert torch.allclose(DecisionFeatures(*args, canonical=True)(raw), DecisionFeatures(*args)(ordered))
+    by_detour = permute_obs(raw, deps[0].m, "detour")
+    assert not torch.equal(by_detour, ordered)
+    assert torch.allclose(
+        DecisionFeatures(*args, canonical=True, canonical_key="detour")(raw),
+        DecisionFeatures(*args)(by_detour),
+    )
 
 
 def _agent(scenario: str, **options) -> tuple[HaDMCAgent, list]:
@@ -64,12 +96,13 @@ def _agent(scenario: str, **options) -> tuple[HaDMCAgent, list]:
     ), deps
 
 
-def test_a_row_in_rank_order_decodes_to_its_env_action_and_exploration_stores_it() -> None:
-    agent, deps = _agent("SR2", random_action_prob=1.0, exploration_noise=0.0)
+@pytest.mark.parametrize("key", ["angle", "detour"])
+def test_a_row_in_rank_order_decodes_to_its_env_action_and_exploration_stores_it(key: str) -> None:
+    agent, deps = _agent("SR2", random_action_prob=1.0, exploration_noise=0.0, canonical_key=key)
     m, codes = agent.ranges.m, agent.decoder.codes_np()
     env = JointEnv(deployments=deps)
     obs, info = env.reset(options={"deployment": deps[0]})
-    rows = env_rows(obs, m)
+    rows = env_rows(obs, m, key)
     x = np.zeros(agent.cfg.x_dim)
     for row in range(2 * m):
         latent = np.concatenate([codes[row], x])
@@ -89,6 +122,10 @@ def test_canonical_order_needs_decision_features_and_no_demonstrations() -> None
         HaDMCConfig(canonical_order=True)
     with pytest.raises(ConfigError, match="canonical_order .* demonstrations"):
         HaDMCConfig(canonical_order=True, decision_features=True, demonstrations="GRD-ED")
+    with pytest.raises(ConfigError, match="canonical_key \\('nearest'\\) must be one of"):
+        HaDMCConfig(canonical_order=True, decision_features=True, canonical_key="nearest")
+    with pytest.raises(ConfigError, match="canonical_key \\('detour'\\) needs canonical_order"):
+        HaDMCConfig(decision_features=True, canonical_key="detour")
 
 
 def test_a_canonical_run_trains_and_its_policy_file_replays(tmp_path) -> None:
