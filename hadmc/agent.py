@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -59,7 +60,7 @@ def decode_action(
     visited = visits.update(obs, ranges.m) if visits is not None and obs is not None else None
     mask = refine_mask(cfg, ranges.m, shield, mask, obs, visited)
     if cfg.canonical_order and obs is not None:  # the table's rows in rank order, mapped back
-        rows = env_rows(obs, ranges.m, cfg.canonical_key)
+        rows = table_env_rows(cfg, ranges.m, shield, obs)
         a_row, u = decoder.decode_one(latent, None if mask is None else mask[rows], cfg.kappa1)
         a_dis = int(rows[a_row])
     else:
@@ -72,6 +73,25 @@ def decode_action(
     if shield is not None and obs is not None:
         time = shield.clamp_time(obs, a_dis, time, visited)
     return a_dis, time
+
+
+def table_env_rows(cfg: HaDMCConfig, m: int, shield: Shield | None, obs: np.ndarray) -> np.ndarray:
+    """``canonical_order``: the env's joint action of each table row in rank order
+    (``hadmc.canonical.env_rows``); key "grd" first finds its anchor, the lookahead point."""
+    anchor = -1
+    if cfg.canonical_key == "grd":
+        if shield is None:
+            raise ConfigError("canonical_key ('grd') needs the shield's constants; got shield None.")
+        features = _anchor_features(len(obs), m, shield.area_size, shield.capacity, shield.tau_scale)
+        anchor = int(features.charge_point(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0])
+    return env_rows(obs, m, cfg.canonical_key, anchor)
+
+
+@functools.lru_cache(maxsize=8)
+def _anchor_features(
+    obs_dim: int, m: int, area: float, capacity: float, tau_scale: float
+) -> DecisionFeatures:
+    return DecisionFeatures(obs_dim, m, area, capacity, tau_scale, lookahead=True)
 
 
 def refine_mask(
@@ -208,7 +228,7 @@ class HaDMCAgent:
             allowed = np.flatnonzero(mask) if mask.any() else np.arange(len(mask))
             a = int(self.gens.numpy.choice(allowed))
             row = (
-                int(np.flatnonzero(env_rows(obs, self.ranges.m, self.cfg.canonical_key) == a)[0])
+                int(np.flatnonzero(table_env_rows(self.cfg, self.ranges.m, self.shield, obs) == a)[0])
                 if self.cfg.canonical_order
                 else a
             )

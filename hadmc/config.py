@@ -24,7 +24,7 @@ TABLE_CODES = ("random", "binary", "circle")
 """The table's init (``HaDMCConfig.table_code``): the paper's N(0, 1) draws, or a code of the two
 agents' choices (``hadmc.decoder.table_rows``)."""
 
-CANONICAL_KEYS = ("angle", "detour")
+CANONICAL_KEYS = ("angle", "detour", "grd")
 """The charging points' rank orders ``HaDMCConfig.canonical_key`` may name (``hadmc.canonical``)."""
 
 
@@ -171,7 +171,9 @@ class HaDMCConfig:
     canonical_key: str = "angle"
     """With ``canonical_order``, the order: "angle" (clockwise around the depot, the depot first; fixed
     over a deployment) or "detour" (per state, by the drone's flight from where it stands through the
-    point to its next target, shortest first: rank 0 is the cheapest place to charge now)."""
+    point to its next target, shortest first: rank 0 is the cheapest place to charge now) or "grd"
+    ("detour" with the ``lookahead`` point, where GRD next charges, moved to rank 0; needs
+    ``lookahead_features`` and ``shield``)."""
     demonstrations: str = ""
     """Learner-side, not the paper's: before policy training, this non-learned scheduler plays one
     episode on each training deployment through the decoder (``hadmc.demonstrations``); TD3 then
@@ -278,6 +280,12 @@ class HaDMCConfig:
             )
         if self.canonical_key not in CANONICAL_KEYS:
             raise ConfigError(f"canonical_key ({self.canonical_key!r}) must be one of {CANONICAL_KEYS}.")
+        if self.canonical_key == "grd" and not self.shield:
+            raise ConfigError("canonical_key ('grd') needs shield (False); set shield=True as well.")
+        if self.canonical_key == "grd" and not self.lookahead_features:
+            raise ConfigError(
+                "canonical_key ('grd') needs lookahead_features (False); set lookahead_features=True as well."
+            )
         if self.canonical_key != "angle" and not self.canonical_order:
             raise ConfigError(
                 f"canonical_key ({self.canonical_key!r}) needs canonical_order (False); set canonical_order=True as well."

@@ -99,17 +99,13 @@ class DecisionFeatures(nn.Module):
     def _compute(self, obs: torch.Tensor) -> torch.Tensor:
         n, m, a, cap = self.n, self.m, self.area, self.capacity
         if self.canonical:
-            obs = permute_obs(obs, m, self.canonical_key)
-        here, target = obs[:, 0:2] * a, obs[:, 5:7] * a
-        energy = obs[:, 2] * cap
-        done = torch.round(obs[:, 4] * n).long()
-        flight = obs[:, 8] * C.GAMMA_F / (obs[:, 7] * C.DRONE_SPEED)  # energy per distance
-        gamma_o = obs[:, 9] * C.GAMMA_O
+            anchor = self.charge_point(obs) if self.canonical_key == "grd" else None
+            obs = permute_obs(obs, m, self.canonical_key, anchor)
+        here, energy, done, flight, gamma_o, pois, cps = self._drone(obs)
+        target = obs[:, 5:7] * a
         charger = obs[:, DRONE_SIZE : DRONE_SIZE + 2] * a
         full_charge = cap / (obs[:, DRONE_SIZE + 5] * C.GAMMA_C)
         charger_time = 1.0 / (obs[:, DRONE_SIZE + 4] * C.CHARGER_SPEED) / full_charge  # per distance
-        cps = obs[:, self.cp0 : self.cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)[..., :2] * a
-        pois = obs[:, self.poi0 : self.cp0].reshape(-1, n, POI_SIZE)
         rows = torch.arange(obs.shape[0], device=obs.device)
         has_next = done < n
         tau_max = torch.where(has_next, pois[rows, done.clamp(max=n - 1), 3] * self.tau_scale, 0.0)
@@ -137,7 +133,32 @@ class DecisionFeatures(nn.Module):
             parts.extend(self._shortfall(here, energy, done, flight, gamma_o, pois, cps))
         return torch.cat([obs, torch.cat(parts, dim=1).to(obs.dtype)], dim=1)
 
-    def _shortfall(
+    def _drone(self, obs: torch.Tensor) -> tuple[torch.Tensor, ...]:
+        """(here, energy, PoIs done, flight energy per distance, gamma_o, PoI blocks, cp positions)."""
+        n, m, a = self.n, self.m, self.area
+        here, energy = obs[:, 0:2] * a, obs[:, 2] * self.capacity
+        done = torch.round(obs[:, 4] * n).long()
+        flight = obs[:, 8] * C.GAMMA_F / (obs[:, 7] * C.DRONE_SPEED)
+        gamma_o = obs[:, 9] * C.GAMMA_O
+        cps = obs[:, self.cp0 : self.cp0 + CP_SIZE * m].reshape(-1, m, CP_SIZE)[..., :2] * a
+        pois = obs[:, self.poi0 : self.cp0].reshape(-1, n, POI_SIZE)
+        return here, energy, done, flight, gamma_o, pois, cps
+
+    def charge_point(self, obs: torch.Tensor) -> torch.Tensor:
+        """(B, obs_dim) -> (B,) long: the charging point (in the observation's order) of the
+        ``lookahead`` one-hot, where GRD next charges if the drone observes on; -1 where it would not."""
+        point, charges, _ = self._next_charge(*self._drone(obs))
+        return torch.where(charges, point, -1)
+
+    def _shortfall(self, *drone: torch.Tensor) -> list[torch.Tensor]:
+        """The ``lookahead`` features: [one-hot (B, m) of the charging point, PoIs before (B, 1)]
+        (``drone``: the quantities of ``_drone``)."""
+        point, charges, first = self._next_charge(*drone)
+        done, xy = drone[2], drone[5]
+        onehot = torch.nn.functional.one_hot(point, self.m).to(xy.dtype) * charges.unsqueeze(1).to(xy.dtype)
+        return [onehot, ((first - done).to(xy.dtype) / self.n).unsqueeze(1)]
+
+    def _next_charge(
         self,
         here: torch.Tensor,
         energy: torch.Tensor,
@@ -146,14 +167,14 @@ class DecisionFeatures(nn.Module):
         gamma_o: torch.Tensor,
         pois: torch.Tensor,
         cps: torch.Tensor,
-    ) -> list[torch.Tensor]:
-        """The ``lookahead`` features: [one-hot (B, m) of the charging point, PoIs before (B, 1)].
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """(point (B,), whether GRD charges there (B,), index of the first short PoI (B,); n: none).
 
         Observing on from here, each PoI for tau_max: at the first target whose test fails (GRD's
         rule 1: observe p_j and still reach its nearest charging point; for the depot, reach it),
         GRD charges at that target's nearest charging point if the drone can reach it from where it
         then is (rule 2), else at the nearest one it can reach (rule 3)."""
-        n, m, a = self.n, self.m, self.area
+        n, a = self.n, self.area
         xy, tau_max = pois[..., :2] * a, pois[..., 3] * self.tau_scale  # (B, n, 2), (B, n)
         poi_cp = torch.linalg.norm(xy.unsqueeze(2) - cps.unsqueeze(1), dim=-1)  # (B, n, m)
         nearest_dist, nearest = poi_cp.min(dim=2)  # ties to the lower index, as GRD's c*
@@ -185,5 +206,4 @@ class DecisionFeatures(nn.Module):
         rule3 = torch.where(reachable, to_cps, torch.inf).argmin(dim=1)
         point = torch.where(rule2, wanted, rule3)
         charges = (any_short | home_short) & reachable.any(dim=1)
-        onehot = torch.nn.functional.one_hot(point, m).to(xy.dtype) * charges.unsqueeze(1).to(xy.dtype)
-        return [onehot, ((first - done).to(xy.dtype) / n).unsqueeze(1)]
+        return point, charges, first

@@ -9,12 +9,14 @@ import torch
 
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
+from baselines.grd import grd_stage
+from baselines.grd_ed import early_dispatch_decision
 from drone_charger_marl.deployment import clockwise_angle
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.joint import JointEnv, stage_as_joint
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.agent import HaDMCAgent, decode_action
+from hadmc.agent import HaDMCAgent, decode_action, table_env_rows
 from hadmc.canonical import clockwise_ranks, env_rows, permute_obs
 from hadmc.config import HaDMCConfig, budget_config
 from hadmc.features import DecisionFeatures
@@ -67,6 +69,46 @@ def test_detour_ranks_order_the_points_by_the_drones_flight_through_them_to_its_
         assert torch.equal(row, clockwise_ranks(torch.as_tensor(o[None]), deps[0].m, "detour")[0])
 
 
+def test_grd_ranks_put_the_anchor_first_and_the_rest_by_detour() -> None:
+    deps, obs = _observations("SR3", 3)
+    m = deps[0].m
+    detour = clockwise_ranks(torch.as_tensor(obs), m, "detour")
+    anchor = torch.tensor([-1, 5, int(detour[2, 0])])
+    ranks = clockwise_ranks(torch.as_tensor(obs), m, "grd", anchor)
+    assert torch.equal(ranks[0], detour[0]) and torch.equal(ranks[2], detour[2])
+    assert ranks[1].tolist() == [5] + [k for k in detour[1].tolist() if k != 5]
+    with pytest.raises(ConfigError, match="anchor"):
+        clockwise_ranks(torch.as_tensor(obs), m, "grd")
+
+
+@pytest.mark.parametrize("scenario", ["SA4", "SR2"])
+def test_grd_key_rank_0_is_grd_eds_joint_action_whenever_it_moves_the_charger(scenario: str) -> None:
+    """Along GRD-ED's episodes: when it charges, row "charge, rank 0" is its action; when it
+    observes and sends the charger ahead, row "observe, rank 0" is."""
+    deps = load_deployments(scenario, "test")[:5]
+    cfg = HaDMCConfig(
+        shield=True,
+        decision_features=True,
+        lookahead_features=True,
+        canonical_order=True,
+        canonical_key="grd",
+    )
+    env = JointEnv(deployments=deps)
+    shield = Shield.from_params(env.m, deps[0].params)
+    m, checked = env.m, {0: 0, 1: 0}
+    for d in deps:
+        obs, _ = env.reset(options={"deployment": d})
+        while not env.sim.finished and (decision := early_dispatch_decision(env.sim)) is not None:
+            a, tau, ck, tau_c = grd_stage(env.sim, decision)
+            a_dis, time = stage_as_joint(a, tau, ck, tau_c, m)
+            rows = table_env_rows(cfg, m, shield, obs)
+            if a == 0 or (ck != env.sim.cp and env.sim.done < env.sim.n):
+                assert rows[m * a] == a_dis, (d.id, env.sim.done, a, ck)
+                checked[a] += 1
+            obs, *_ = env.step((a_dis, np.array([time], np.float32)))
+    assert checked[0] >= 5 * 5 and checked[1] >= 5 * 3  # charges and dispatches seen on every deployment
+
+
 def test_features_see_the_charging_points_in_rank_order() -> None:
     deps, obs = _observations("SA4")
     shield = Shield.from_params(deps[0].m, deps[0].params)
@@ -96,17 +138,21 @@ def _agent(scenario: str, **options) -> tuple[HaDMCAgent, list]:
     ), deps
 
 
-@pytest.mark.parametrize("key", ["angle", "detour"])
+@pytest.mark.parametrize("key", ["angle", "detour", "grd"])
 def test_a_row_in_rank_order_decodes_to_its_env_action_and_exploration_stores_it(key: str) -> None:
-    agent, deps = _agent("SR2", random_action_prob=1.0, exploration_noise=0.0, canonical_key=key)
+    agent, deps = _agent(
+        "SR2", random_action_prob=1.0, exploration_noise=0.0, canonical_key=key, lookahead_features=True
+    )
     m, codes = agent.ranges.m, agent.decoder.codes_np()
     env = JointEnv(deployments=deps)
     obs, info = env.reset(options={"deployment": deps[0]})
-    rows = env_rows(obs, m, key)
+    rows = table_env_rows(agent.cfg, m, agent.shield, obs)
+    if key != "grd":
+        assert rows.tolist() == env_rows(obs, m, key).tolist()
     x = np.zeros(agent.cfg.x_dim)
     for row in range(2 * m):
         latent = np.concatenate([codes[row], x])
-        a_dis, _ = decode_action(agent.cfg, agent.decoder, agent.ranges, None, latent, None, obs)
+        a_dis, _ = decode_action(agent.cfg, agent.decoder, agent.ranges, agent.shield, latent, None, obs)
         assert a_dis == rows[row]
     seen = set()
     for _ in range(200):  # random joint actions: the stored latent is that action's row
@@ -124,6 +170,12 @@ def test_canonical_order_needs_decision_features_and_no_demonstrations() -> None
         HaDMCConfig(canonical_order=True, decision_features=True, demonstrations="GRD-ED")
     with pytest.raises(ConfigError, match="canonical_key \\('nearest'\\) must be one of"):
         HaDMCConfig(canonical_order=True, decision_features=True, canonical_key="nearest")
+    with pytest.raises(ConfigError, match="canonical_key \\('grd'\\) needs lookahead_features"):
+        HaDMCConfig(shield=True, decision_features=True, canonical_order=True, canonical_key="grd")
+    with pytest.raises(ConfigError, match="canonical_key \\('grd'\\) needs shield"):
+        HaDMCConfig(
+            decision_features=True, lookahead_features=True, canonical_order=True, canonical_key="grd"
+        )
     with pytest.raises(ConfigError, match="canonical_key \\('detour'\\) needs canonical_order"):
         HaDMCConfig(decision_features=True, canonical_key="detour")
 
