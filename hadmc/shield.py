@@ -40,7 +40,14 @@ from typing import Any
 import numpy as np
 
 from drone_charger_marl import constants as C
-from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, poi_count
+from drone_charger_marl.observation import (
+    CHARGER_SIZE,
+    CP_SIZE,
+    DRONE_SIZE,
+    POI_SIZE,
+    charging_points_start,
+    poi_count,
+)
 from drone_charger_marl.params import PhysicalParams
 from hadmc.decoder import charging_point_here
 
@@ -123,7 +130,7 @@ class Shield:
         m, a = self.m, self.area_size
         n = poi_count(obs.shape[0], m)
         done = int(round(float(obs[4]) * n))
-        cp0 = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n
+        cp0 = charging_points_start(obs.shape[0], m)
         poi = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * min(done, n - 1)
         return _State(
             n=n,
