@@ -139,6 +139,9 @@ def build_actor(
 ) -> LatentActor:
     actor = LatentActor(obs_dim, cfg.kappa1, cfg.x_dim, cfg.hidden, build_features(cfg, obs_dim, constants))
     kaiming_init(actor, generator)
+    if cfg.anchor_start:  # z's charger coordinates start at 0 (biases are 0 already): rank 0
+        with torch.no_grad():
+            actor.z_head.weight[1:].zero_()
     return actor
 
 

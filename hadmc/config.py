@@ -174,6 +174,11 @@ class HaDMCConfig:
     point to its next target, shortest first: rank 0 is the cheapest place to charge now) or "grd"
     ("detour" with the ``lookahead`` point, where GRD next charges, moved to rank 0; needs
     ``lookahead_features`` and ``shield``)."""
+    anchor_start: bool = False
+    """Learner-side, not the paper's; needs ``table_code`` "circle": the actor's z head starts with
+    zero weights (and biases) on the charger's coordinates (1 onward), so the first policy picks rank
+    0 in every state, the circle's centre; with ``canonical_key`` "grd" that is GRD-ED's charging
+    point (the drone's coordinate 0 keeps its Kaiming init). Off by default."""
     demonstrations: str = ""
     """Learner-side, not the paper's: before policy training, this non-learned scheduler plays one
     episode on each training deployment through the decoder (``hadmc.demonstrations``); TD3 then
@@ -280,6 +285,10 @@ class HaDMCConfig:
             )
         if self.canonical_key not in CANONICAL_KEYS:
             raise ConfigError(f"canonical_key ({self.canonical_key!r}) must be one of {CANONICAL_KEYS}.")
+        if self.anchor_start and self.table_code != "circle":
+            raise ConfigError(
+                f"anchor_start (True) needs table_code 'circle' ({self.table_code!r}); set table_code='circle' as well."
+            )
         if self.canonical_key == "grd" and not self.shield:
             raise ConfigError("canonical_key ('grd') needs shield (False); set shield=True as well.")
         if self.canonical_key == "grd" and not self.lookahead_features:

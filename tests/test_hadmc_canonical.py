@@ -16,7 +16,7 @@ from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv, stage_as_joint
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.agent import HaDMCAgent, decode_action, table_env_rows
+from hadmc.agent import HaDMCAgent, decode_action, refine_mask, table_env_rows
 from hadmc.canonical import clockwise_ranks, env_rows, permute_obs
 from hadmc.config import HaDMCConfig, budget_config
 from hadmc.features import DecisionFeatures
@@ -109,6 +109,33 @@ def test_grd_key_rank_0_is_grd_eds_joint_action_whenever_it_moves_the_charger(sc
     assert checked[0] >= 5 * 5 and checked[1] >= 5 * 3  # charges and dispatches seen on every deployment
 
 
+def test_anchor_start_acts_at_rank_0_before_it_learns() -> None:
+    """Along GRD-ED's episodes, the first policy's action is rank 0 of its half (observe or charge:
+    the grd key's anchor) wherever the refined mask allows that row; Kaiming's often is not."""
+    options = {"canonical_key": "grd", "lookahead_features": True, "defer_charging": True}
+    agent, deps = _agent("SR3", anchor_start=True, **options)
+    other, _ = _agent("SR3", **options)
+    assert torch.count_nonzero(agent.td3.actor.z_head.weight[1:]) == 0
+    assert torch.count_nonzero(other.td3.actor.z_head.weight[1:]) > 0
+    env, m, checked, other_at_0 = JointEnv(deployments=deps), agent.ranges.m, 0, 0
+    for d in deps:
+        obs, info = env.reset(options={"deployment": d})
+        while not env.sim.finished and (decision := early_dispatch_decision(env.sim)) is not None:
+            rows = table_env_rows(agent.cfg, m, agent.shield, obs)
+            mask = refine_mask(agent.cfg, m, agent.shield, info["action_mask"], obs)
+            for learner in (agent, other):
+                a_dis = learner.greedy(obs, info["action_mask"])[0]
+                anchor = rows[m * (a_dis // m)]  # rank 0 of the chosen half
+                if mask[anchor] and learner is agent:
+                    assert a_dis == anchor
+                    checked += 1
+                elif mask[anchor]:
+                    other_at_0 += a_dis == anchor
+            a_dis, time = stage_as_joint(*grd_stage(env.sim, decision), m)
+            obs, _, _, _, info = env.step((a_dis, np.array([time], np.float32)))
+    assert checked >= 50 and other_at_0 < checked / 2
+
+
 def test_features_see_the_charging_points_in_rank_order() -> None:
     deps, obs = _observations("SA4")
     shield = Shield.from_params(deps[0].m, deps[0].params)
@@ -170,6 +197,8 @@ def test_canonical_order_needs_decision_features_and_no_demonstrations() -> None
         HaDMCConfig(canonical_order=True, decision_features=True, demonstrations="GRD-ED")
     with pytest.raises(ConfigError, match="canonical_key \\('nearest'\\) must be one of"):
         HaDMCConfig(canonical_order=True, decision_features=True, canonical_key="nearest")
+    with pytest.raises(ConfigError, match="anchor_start .* needs table_code 'circle'"):
+        HaDMCConfig(anchor_start=True)
     with pytest.raises(ConfigError, match="canonical_key \\('grd'\\) needs lookahead_features"):
         HaDMCConfig(shield=True, decision_features=True, canonical_order=True, canonical_key="grd")
     with pytest.raises(ConfigError, match="canonical_key \\('grd'\\) needs shield"):
