@@ -176,7 +176,7 @@ class HaDMCAgent:
             critic = FeatureTwinCritic(features, cfg.kappa1 + cfg.x_dim, cfg.hidden)
         kaiming_init(critic, gens.torch)
         hp = TD3Hyperparameters(
-            actor_lr=cfg.lr,
+            actor_lr=cfg.actor_lr or cfg.lr,
             critic_lr=cfg.lr,
             gamma=cfg.gamma,
             tau=cfg.tau,

@@ -44,6 +44,9 @@ class HaDMCConfig:
     """Hidden widths of the AAE's encoder, decoder and discriminator (not given by the paper)."""
     lr: float = 4e-5
     """Learning rate eta of actor and critics."""
+    actor_lr: float = 0.0
+    """Learner-side, not the paper's: the actor's own learning rate; 0 (the default) uses ``lr`` for
+    the actor too, as the paper does."""
     gamma: float = 0.995
     """Discount ratio lambda."""
     tau: float = 5e-3
@@ -249,6 +252,8 @@ class HaDMCConfig:
         for name in ("lr", "decoder_lr", "tau"):
             if not 0 < getattr(self, name) <= 1:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1].")
+        if not 0 <= self.actor_lr <= 1:
+            raise ConfigError(f"actor_lr ({self.actor_lr!r}) must be in [0, 1] (0: lr's value).")
         if not 0 < self.gamma <= 1:
             raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
         for name in ("alpha1", "alpha2"):

@@ -75,6 +75,7 @@ def test_defaults_are_the_papers_table() -> None:
         ("kappa1", 0),
         ("kappa2", 1.5),
         ("lr", 0.0),
+        ("actor_lr", -1e-4),
         ("gamma", 1.2),
         ("alpha1", 1.0),
         ("hidden", (0,)),
@@ -250,6 +251,16 @@ def test_decoder_trainer_refuses_the_aae_ablation() -> None:
         DecoderTrainer(
             build_decoder(cfg, 78, 4, torch.Generator()), cfg, torch.Generator(), torch.device("cpu")
         )
+
+
+@pytest.mark.parametrize(("actor_lr", "expected"), [(0.0, 3e-4), (1e-5, 1e-5)])
+def test_actor_lr_sets_the_actors_optimiser_only(actor_lr: float, expected: float) -> None:
+    env, _ = _data(size=10)
+    cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), lr=3e-4, actor_lr=actor_lr)
+    ranges = TimeMap.from_params(4, env.parallel.deployments[0].params)
+    agent = HaDMCAgent(cfg, 78, ranges, make_generators(1), torch.device("cpu"))
+    assert [g["lr"] for g in agent.td3.actor_opt.param_groups] == [expected]
+    assert [g["lr"] for g in agent.td3.critic_opt.param_groups] == [3e-4]
 
 
 def test_agent_actions_obey_the_mask_and_ranges() -> None:
