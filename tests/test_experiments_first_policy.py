@@ -1,0 +1,25 @@
+"""experiments/first_policy.py: with canonical_key "grd" and anchor_start, the untrained agent plays
+GRD-ED's schedule; without anchor_start it does not."""
+
+from __future__ import annotations
+
+from experiments.first_policy import compare
+
+GRD_KEY = {
+    "shield": True,
+    "decision_features": True,
+    "lookahead_features": True,
+    "canonical_order": True,
+    "table_code": "circle",
+    "defer_charging": True,
+    "full_observation": True,
+    "full_charge": True,
+    "canonical_key": "grd",
+}
+
+
+def test_the_anchored_first_policy_is_grd_eds_and_kaimings_is_not() -> None:
+    anchored = compare("SA3", "test", 3, anchor_start=True, **GRD_KEY)
+    assert anchored["equal"] == 3 and anchored["first"] == anchored["grd_ed"] > 0
+    kaiming = compare("SA3", "test", 3, **GRD_KEY)
+    assert kaiming["equal"] < 3 and kaiming["first"] < anchored["first"]
