@@ -73,7 +73,7 @@ def _detour_ranks(obs: torch.Tensor, cps: torch.Tensor, anchor: torch.Tensor | N
     return torch.sort(flight, dim=1, stable=True).indices
 
 
-def clockwise_ranks(
+def point_ranks(
     obs: torch.Tensor, m: int, key: str = "angle", anchor: torch.Tensor | None = None
 ) -> torch.Tensor:
     """(B, obs_dim) -> (B, m) long: entry k is the env index of the charging point of rank k
@@ -93,7 +93,5 @@ def permute_obs(
 def env_rows(obs: np.ndarray, m: int, key: str = "angle", anchor: int = -1) -> np.ndarray:
     """(2m,) int: the env's joint action of each row in rank order, m a + ranks[k] for row m a + k."""
     first = torch.tensor([anchor]) if key == "grd" else None
-    ranks = clockwise_ranks(torch.as_tensor(obs, dtype=torch.float32).reshape(1, -1), m, key, first)[
-        0
-    ].numpy()
+    ranks = point_ranks(torch.as_tensor(obs, dtype=torch.float32).reshape(1, -1), m, key, first)[0].numpy()
     return np.concatenate([ranks, m + ranks])

@@ -17,7 +17,7 @@ from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv, stage_as_joint
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, decode_action, refine_mask, table_env_rows
-from hadmc.canonical import clockwise_ranks, env_rows, permute_obs
+from hadmc.canonical import point_ranks, env_rows, permute_obs
 from hadmc.config import HaDMCConfig, budget_config
 from hadmc.features import DecisionFeatures
 from hadmc.policy import HaDMCPolicy
@@ -34,7 +34,7 @@ def _observations(scenario: str, count: int = 5) -> tuple[list, np.ndarray]:
 @pytest.mark.parametrize("scenario", ["SA1", "SR4"])
 def test_ranks_are_the_clockwise_order_around_the_depot_read_from_the_observation(scenario: str) -> None:
     deps, obs = _observations(scenario)
-    ranks = clockwise_ranks(torch.as_tensor(obs), deps[0].m).numpy()
+    ranks = point_ranks(torch.as_tensor(obs), deps[0].m).numpy()
     for d, o, r in zip(deps, obs, ranks):
         centre = tuple(d.cp_xy[0])
         expected = [0] + sorted(range(1, d.m), key=lambda k: clockwise_angle(*d.cp_xy[k], centre))
@@ -59,26 +59,26 @@ def test_detour_ranks_order_the_points_by_the_drones_flight_through_them_to_its_
             here, target = o[0:2] * area, o[5:7] * area
             flight = [np.linalg.norm(c - here) + np.linalg.norm(c - target) for c in d.cp_xy]
             expected = np.argsort(flight, kind="stable").tolist()
-            assert clockwise_ranks(torch.as_tensor(o[None]), d.m, "detour")[0].tolist() == expected
+            assert point_ranks(torch.as_tensor(o[None]), d.m, "detour")[0].tolist() == expected
             assert env_rows(o, d.m, "detour").tolist() == expected + [d.m + k for k in expected]
         assert expected != sorted(expected)  # not the env's order
     mixed = obs.copy()
     mixed[:, 0:2] = rng.uniform(0.0, 1.0, size=(len(obs), 2))  # a batch ranks row by row
-    batch = clockwise_ranks(torch.as_tensor(mixed), deps[0].m, "detour")
+    batch = point_ranks(torch.as_tensor(mixed), deps[0].m, "detour")
     for row, o in zip(batch, mixed):
-        assert torch.equal(row, clockwise_ranks(torch.as_tensor(o[None]), deps[0].m, "detour")[0])
+        assert torch.equal(row, point_ranks(torch.as_tensor(o[None]), deps[0].m, "detour")[0])
 
 
 def test_grd_ranks_put_the_anchor_first_and_the_rest_by_detour() -> None:
     deps, obs = _observations("SR3", 3)
     m = deps[0].m
-    detour = clockwise_ranks(torch.as_tensor(obs), m, "detour")
+    detour = point_ranks(torch.as_tensor(obs), m, "detour")
     anchor = torch.tensor([-1, 5, int(detour[2, 0])])
-    ranks = clockwise_ranks(torch.as_tensor(obs), m, "grd", anchor)
+    ranks = point_ranks(torch.as_tensor(obs), m, "grd", anchor)
     assert torch.equal(ranks[0], detour[0]) and torch.equal(ranks[2], detour[2])
     assert ranks[1].tolist() == [5] + [k for k in detour[1].tolist() if k != 5]
     with pytest.raises(ConfigError, match="anchor"):
-        clockwise_ranks(torch.as_tensor(obs), m, "grd")
+        point_ranks(torch.as_tensor(obs), m, "grd")
 
 
 @pytest.mark.parametrize("scenario", ["SA4", "SR2"])
