@@ -17,7 +17,7 @@ from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv, stage_as_joint
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, decode_action, refine_mask, table_env_rows
-from hadmc.canonical import point_ranks, env_rows, permute_obs
+from hadmc.canonical import env_rows, permute_obs, point_ranks
 from hadmc.config import HaDMCConfig, budget_config
 from hadmc.features import DecisionFeatures
 from hadmc.policy import HaDMCPolicy
