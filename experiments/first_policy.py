@@ -29,11 +29,13 @@ from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import build_for_scenario
 from hadmc.config import budget_config
 from hadmc.policy import HaDMCPolicy, save_policy
+from leaderboard.competitors import get_budget
 
 
 def first_policy_file(scenario: str, path: pathlib.Path, **overrides) -> pathlib.Path:
     """The untrained agent of the ``cpu`` budget's config (seed 0) with ``overrides``, as a policy file."""
-    cfg = budget_config("cpu", 40_000, **overrides)
+    budget = get_budget("cpu")
+    cfg = budget_config(budget.name, budget.env_steps, **overrides)
     setup = build_for_scenario(cfg, scenario, make_generators(0), torch.device("cpu"))
     agent = setup.agent
     save_policy(
