@@ -2,7 +2,8 @@
 
 Loads a run's last agent (``OUT/checkpoint.pt``) and plays its held-out train deployments (or the
 test split) twice: greedily as trained (a_dis = the row nearest the actor's z), and with a_dis
-chosen by the critic among the rows the (refined) mask allows, argmax_i Q1(s, [tanh(q_i), x]) with
+chosen by the critic among the rows the (refined) mask allows (with ``canonical_order``, the
+table's rows in the state's rank order), argmax_i Q1(s, [tanh(q_i), x]) with
 the actor's x (Wolpertinger-style selection, Dulac-Arnold et al. 2015). Prints both objectives.
 
     python experiments/critic_selection.py runs/rate/HaDMC/SA1/seed0 [--split heldout|test]
@@ -21,9 +22,8 @@ from baselines.common.checkpoint import load_checkpoint
 from baselines.common.evaluation import JointAct, evaluate_objective
 from baselines.common.seeding import make_generators
 from baselines.common.splits import train_eval_split
-from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.agent import HaDMCAgent, build_for_scenario, decode_action, refine_mask
+from hadmc.agent import HaDMCAgent, build_for_scenario, decode_action, refine_mask, table_env_rows
 from hadmc.config import HaDMCConfig
 from hadmc.shield import Visits
 from hadmc.trainer import RUN_KIND
@@ -33,10 +33,6 @@ def load_agent(run: pathlib.Path) -> tuple[HaDMCAgent, str, HaDMCConfig]:
     """The run's agent as its last checkpoint left it, built as the trainer builds it."""
     meta = json.loads((run / "config.json").read_text())
     cfg, scenario = HaDMCConfig.from_dict(meta["config"]), meta["scenario"]
-    if cfg.canonical_order:  # the rows below are compared in the env's order
-        raise ConfigError(
-            f"run ({str(run)!r}) uses canonical_order, which critic_selection does not support."
-        )
     agent = build_for_scenario(cfg, scenario, make_generators(0), torch.device("cpu")).agent
     agent.load_state_dict(load_checkpoint(run / "checkpoint.pt", (RUN_KIND,))["agent"])
     return agent, scenario, cfg
@@ -53,6 +49,8 @@ def critic_selection(agent: HaDMCAgent) -> JointAct:
         latent = agent.latent(obs)
         visited = visits.update(obs, ranges.m) if visits is not None else None
         refined = refine_mask(cfg, ranges.m, agent.shield, mask, obs, visited)
+        if refined is not None and cfg.canonical_order:  # table row k acts as env action rows[k]
+            refined = refined[table_env_rows(cfg, ranges.m, agent.shield, obs)]
         allowed = np.flatnonzero(refined) if refined is not None and refined.any() else np.arange(len(codes))
         x = np.repeat(latent[None, cfg.kappa1 :], len(allowed), axis=0)
         candidates = torch.as_tensor(np.concatenate([codes[allowed], x], axis=1))
