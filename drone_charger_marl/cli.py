@@ -204,6 +204,13 @@ def config_override(text: str) -> tuple[str, Any]:
         return field.strip(), value
 
 
+OWNED_FIELDS = {
+    "total_steps": "the env-step count comes from --budget (leaderboard.competitors.BUDGETS)",
+    "variant": "the variant comes from the competitor's name (HaDMC, HaDMC-AAE, HaDMC-ML)",
+}
+"""Config fields ``dcmarl train`` sets from its own arguments, and where they come from."""
+
+
 def cmd_train(args: argparse.Namespace) -> int:
     from drone_charger_marl.errors import ConfigError
     from leaderboard.competitors import get_budget, get_competitor
@@ -212,6 +219,9 @@ def cmd_train(args: argparse.Namespace) -> int:
     if comp.train is None:
         raise ConfigError(f"competitor {comp.name!r} ({comp.kind}) is not trainable; train a learned one.")
     overrides = dict(args.set)
+    owned = sorted(set(overrides) & set(OWNED_FIELDS))
+    if owned:  # the config builder sets these itself; a second value would be a bare TypeError
+        raise ConfigError(f"--set {owned[0]}: {OWNED_FIELDS[owned[0]]}; it cannot be set with --set.")
     try:
         path = comp.train(
             args.scenario,

@@ -387,6 +387,11 @@ def test_cli_train_set_overrides_config_fields_and_names_unknown_ones(tmp_path, 
     other = tmp_path / "other"
     assert cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "bogus=1"]) == 2
     assert "bogus" in capsys.readouterr().err and not other.exists()  # nothing written
+    for owned in ("total_steps=100", 'variant="aae"'):
+        assert cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", owned]) == 2
+        name = owned.split("=")[0]
+        assert f"--set {name}: {cli.OWNED_FIELDS[name]}" in capsys.readouterr().err
+        assert not other.exists()
     with pytest.raises(SystemExit):
         cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "n_step"])
     assert "FIELD=VALUE" in capsys.readouterr().err
