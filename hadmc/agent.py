@@ -20,7 +20,7 @@ from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
 from hadmc.canonical import env_rows
 from hadmc.config import HaDMCConfig
-from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous
+from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous, nearest_action
 from hadmc.features import DecisionFeatures
 from hadmc.networks import FeatureTwinCritic, LatentActor
 from hadmc.shield import Shield, Visits
@@ -246,7 +246,27 @@ class HaDMCAgent:
                 self.labels.add(obs, self.latent_of(*label), 0.0, obs, 0.0)
         noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
         latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
-        return self.to_env_action(latent, mask, obs, "explore"), latent
+        env_action = self.to_env_action(latent, mask, obs, "explore")
+        if self.cfg.relabel_latent:
+            latent = self.relabelled(latent, env_action[0], obs)
+        return env_action, latent
+
+    def relabelled(self, latent: np.ndarray, a_dis: int, obs: np.ndarray) -> np.ndarray:
+        """``relabel_latent``: the stored latent with z set to the executed row's code where the mode says."""
+        k1, codes = self.cfg.kappa1, self.decoder.codes_np()
+        row = (
+            int(np.flatnonzero(table_env_rows(self.cfg, self.ranges.m, self.shield, obs) == a_dis)[0])
+            if self.cfg.canonical_order
+            else a_dis
+        )
+        if (
+            self.cfg.relabel_latent == "inconsistent"
+            and nearest_action(latent[:k1].astype(np.float64), codes, None) == row
+        ):
+            return latent
+        out = latent.copy()
+        out[:k1] = codes[row]
+        return out
 
     def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
         return self.to_env_action(self.latent(obs), mask, obs)

@@ -24,6 +24,9 @@ TABLE_CODES = ("random", "binary", "circle")
 """The table's init (``HaDMCConfig.table_code``): the paper's N(0, 1) draws, or a code of the two
 agents' choices (``hadmc.decoder.table_rows``)."""
 
+RELABEL_MODES = ("", "inconsistent", "always")
+"""What ``HaDMCConfig.relabel_latent`` may be: off, HyAR's rule, or every stored z."""
+
 CANONICAL_KEYS = ("angle", "detour", "grd")
 """The charging points' rank orders ``HaDMCConfig.canonical_key`` may name (``hadmc.canonical``)."""
 
@@ -212,6 +215,14 @@ class HaDMCConfig:
     """Learner-side, not the paper's: while exploring, with this probability act with a uniformly
     drawn allowed joint action instead of the actor's (its table row tanh(q[a]) as z, plus the usual
     noise, and a uniform x; the stored latent is that one). 0 (the paper's Gaussian noise only)."""
+    relabel_latent: str = ""
+    """Learner-side, not the paper's: the z stored in the replay for the critic. The masks (the env's
+    and the options') make the executed row the nearest *allowed* one, which need not be z's nearest
+    row, so Q(s, z, x) would have to learn the mask. ``"inconsistent"``: z is replaced by the executed
+    row's code tanh(q[k]) when its nearest row (over all rows) is not k (HyAR's representation-shift
+    rule; the table does not change during RL, so this is exact at store time); ``"always"``: every
+    stored z is the executed row's code (the critic sees the action taken, as in Wolpertinger).
+    "" (the paper's: the actor's noisy z)."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -312,6 +323,8 @@ class HaDMCConfig:
             raise ConfigError(
                 "demo_labels (True) needs demonstrations (''); set demonstrations='GRD-ED' as well."
             )
+        if self.relabel_latent not in RELABEL_MODES:
+            raise ConfigError(f"relabel_latent ({self.relabel_latent!r}) must be one of {RELABEL_MODES}.")
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 
