@@ -41,6 +41,7 @@ from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from baselines.common.budget import config_for_budget
 from baselines.common.checkpoint import load_checkpoint, save_checkpoint
 from baselines.common.evaluation import JointAct, evaluate_objective
 from baselines.common.joint_policy import JointViewPolicy
@@ -284,7 +285,7 @@ def budget_config(name: str, budget: str, env_steps: int, **overrides: Any) -> S
         raise UnknownNameError(f"SB3 baseline ({name!r}) is not one of {list(CONFIGS)}.")
     fields = {f.name for f in dataclasses.fields(cls)}
     lengths = {k: v for k, v in BUDGET_LENGTHS[budget].items() if k in fields}
-    return cls(total_steps=env_steps, **{**lengths, **overrides})
+    return config_for_budget(cls, {"total_steps": ("env_steps", env_steps)}, lengths, overrides)
 
 
 # ------------------------------------------------------------------------------ spaces and models

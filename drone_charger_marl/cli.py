@@ -222,23 +222,16 @@ def cmd_train(args: argparse.Namespace) -> int:
     owned = sorted(set(overrides) & set(OWNED_FIELDS))
     if owned:  # the config builder sets these itself; a second value would be a bare TypeError
         raise ConfigError(f"--set {owned[0]}: {OWNED_FIELDS[owned[0]]}; it cannot be set with --set.")
-    try:
-        path = comp.train(
-            args.scenario,
-            get_budget(args.budget),
-            args.seed,
-            args.out,
-            device=args.device,
-            resume=args.resume,
-            progress=not args.no_progress,
-            **overrides,
-        )
-    except TypeError as e:  # a dataclass config refuses an unknown field this way
-        if overrides and "unexpected keyword argument" in str(e):
-            raise ConfigError(
-                f"--set {sorted(overrides)}: {comp.name} has no such config field ({e})."
-            ) from e
-        raise
+    path = comp.train(  # an unknown field gets the budget_config's ConfigError (baselines.common.budget)
+        args.scenario,
+        get_budget(args.budget),
+        args.seed,
+        args.out,
+        device=args.device,
+        resume=args.resume,
+        progress=not args.no_progress,
+        **overrides,
+    )
     print(f"{comp.name} {args.scenario} seed {args.seed}: wrote {path}")
     return 0
 

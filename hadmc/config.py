@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from baselines.common.budget import config_for_budget
 from baselines.common.loop import check_learned_reward, check_rate_reference
 from drone_charger_marl.errors import ConfigError
 
@@ -394,4 +395,5 @@ def budget_config(budget: str, env_steps: int, variant: str = "full", **override
     """The config for a named budget of ``env_steps`` policy steps, with ``overrides`` on top."""
     if budget not in BUDGET_LENGTHS:
         raise ConfigError(f"budget ({budget!r}) has no HaDMC lengths; known: {sorted(BUDGET_LENGTHS)}.")
-    return HaDMCConfig(variant=variant, total_steps=env_steps, **{**BUDGET_LENGTHS[budget], **overrides})
+    arguments = {"variant": ("variant", variant), "total_steps": ("env_steps", env_steps)}
+    return config_for_budget(HaDMCConfig, arguments, BUDGET_LENGTHS[budget], overrides)

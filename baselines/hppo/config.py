@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from baselines.common.budget import config_for_budget
 from drone_charger_marl.errors import ConfigError
 
 _POSITIVE_INTS = (
@@ -128,4 +129,6 @@ def budget_config(budget: str, env_steps: int, **overrides: Any) -> HPPOConfig:
     """The config for a named budget of ``env_steps`` steps, ``overrides`` on top."""
     if budget not in BUDGET_LENGTHS:
         raise ConfigError(f"budget ({budget!r}) has no HPPO lengths; known: {sorted(BUDGET_LENGTHS)}.")
-    return HPPOConfig(total_steps=env_steps, **{**BUDGET_LENGTHS[budget], **overrides})
+    return config_for_budget(
+        HPPOConfig, {"total_steps": ("env_steps", env_steps)}, BUDGET_LENGTHS[budget], overrides
+    )
