@@ -45,6 +45,15 @@ def feature_size(m: int, lookahead: bool = False) -> int:
     return 4 * m + 5 + (m + 1 if lookahead else 0)
 
 
+def _distances(points: torch.Tensor, at: torch.Tensor) -> torch.Tensor:
+    """Euclidean distances from ``at`` (B, 2), or each of (B, k, 2), to each of ``points`` (B, m, 2):
+    (B, m) or (B, k, m). cdist's direct mode gives linalg.norm's values bit for bit, several times
+    faster than norm over a broadcast (B, k, m, 2) difference (it builds none)."""
+    rows = at.unsqueeze(1) if at.dim() == 2 else at
+    out = torch.cdist(rows, points, compute_mode="donot_use_mm_for_euclid_dist")
+    return out.squeeze(1) if at.dim() == 2 else out
+
+
 class DecisionFeatures(nn.Module):
     """obs (B, obs_dim) -> [obs, features] (B, obs_dim + feature_size(m, lookahead))."""
 
@@ -114,9 +123,9 @@ class DecisionFeatures(nn.Module):
             (after < n).unsqueeze(1), pois[rows, after.clamp(max=n - 1), :2] * a, cps[:, 0]
         )
         after_xy = torch.where(has_next.unsqueeze(1), after_xy, target)
-        to_cp = torch.linalg.norm(cps - here.unsqueeze(1), dim=-1) * flight.unsqueeze(1) / cap
-        cp_to_target = torch.linalg.norm(cps - target.unsqueeze(1), dim=-1) * flight.unsqueeze(1) / cap
-        charger_to_cp = torch.linalg.norm(cps - charger.unsqueeze(1), dim=-1) * charger_time.unsqueeze(1)
+        to_cp = _distances(cps, here) * flight.unsqueeze(1) / cap
+        cp_to_target = _distances(cps, target) * flight.unsqueeze(1) / cap
+        charger_to_cp = _distances(cps, charger) * charger_time.unsqueeze(1)
         to_target = torch.linalg.norm(target - here, dim=-1) * flight / cap
         target_to_cp = cp_to_target.min(dim=1).values
         spare = energy / cap - to_target - gamma_o * tau_max / cap - target_to_cp
@@ -176,7 +185,7 @@ class DecisionFeatures(nn.Module):
         then is (rule 2), else at the nearest one it can reach (rule 3)."""
         n, a = self.n, self.area
         xy, tau_max = pois[..., :2] * a, pois[..., 3] * self.tau_scale  # (B, n, 2), (B, n)
-        poi_cp = torch.linalg.norm(xy.unsqueeze(2) - cps.unsqueeze(1), dim=-1)  # (B, n, m)
+        poi_cp = _distances(cps, xy)  # (B, n, m)
         nearest_dist, nearest = poi_cp.min(dim=2)  # ties to the lower index, as GRD's c*
         index = torch.arange(n, device=xy.device).unsqueeze(0)
         ahead = index >= done.unsqueeze(1)  # PoIs not yet observed
@@ -199,7 +208,7 @@ class DecisionFeatures(nn.Module):
             at_home_leg, torch.where(observed_all, energy, left[:, n - 1]), left[rows, j] + cost[rows, j]
         )
         wanted = torch.where(at_home_leg, 0, nearest[rows, j])
-        to_cps = torch.linalg.norm(cps - stand.unsqueeze(1), dim=-1)  # (B, m)
+        to_cps = _distances(cps, stand)  # (B, m)
         reachable = (to_cps * flight.unsqueeze(1) <= spare.unsqueeze(1)) & (to_cps > 1e-6)
         home_short = at_home_leg & (to_cps[:, 0] * flight > spare)
         rule2 = reachable[rows, wanted]
