@@ -26,7 +26,7 @@ from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
 from experiments.critic_selection import load_agent
-from hadmc.agent import HaDMCAgent, table_env_rows
+from hadmc.agent import HaDMCAgent
 from hadmc.decoder import nearest_action
 
 
@@ -34,7 +34,7 @@ def overridden_stages(
     agent: HaDMCAgent, deployments: Sequence[Deployment], explore: bool = False
 ) -> tuple[int, int]:
     """(stages whose executed row is not z's nearest row, all stages), one episode per deployment."""
-    cfg, m = agent.cfg, agent.ranges.m
+    cfg = agent.cfg
     if explore and cfg.relabel_latent:
         raise ConfigError(
             f"explore (True) needs the stored z unchanged; this run has relabel_latent ({cfg.relabel_latent!r})."
@@ -51,9 +51,8 @@ def overridden_stages(
             else:
                 latent = agent.latent(obs)
                 a_dis, time = agent.to_env_action(latent, info["action_mask"], obs)
-            rows = table_env_rows(cfg, m, agent.shield, obs) if cfg.canonical_order else np.arange(len(codes))
-            row = int(np.flatnonzero(rows == a_dis)[0])
-            overridden += nearest_action(latent[: cfg.kappa1].astype(np.float64), codes, None) != row
+            nearest = nearest_action(latent[: cfg.kappa1].astype(np.float64), codes, None)
+            overridden += nearest != agent.table_row(a_dis, obs)
             stages += 1
             obs, _, terminated, truncated, info = env.step((a_dis, time))
             done = terminated or truncated

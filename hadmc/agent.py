@@ -230,12 +230,7 @@ class HaDMCAgent:
             mask = refine_mask(self.cfg, self.ranges.m, self.shield, mask, obs, visited)
             allowed = np.flatnonzero(mask) if mask.any() else np.arange(len(mask))
             a = int(self.gens.numpy.choice(allowed))
-            row = (
-                int(np.flatnonzero(table_env_rows(self.cfg, self.ranges.m, self.shield, obs) == a)[0])
-                if self.cfg.canonical_order
-                else a
-            )
-            z = self.decoder.codes_np()[row]
+            z = self.decoder.codes_np()[self.table_row(a, obs)]
             x = self.gens.numpy.uniform(-1.0, 1.0, size=self.cfg.x_dim)
             latent = np.concatenate([z, x]).astype(np.float32)
         else:
@@ -251,14 +246,16 @@ class HaDMCAgent:
             latent = self.relabelled(latent, env_action[0], obs)
         return env_action, latent
 
+    def table_row(self, a_dis: int, obs: np.ndarray) -> int:
+        """The table row that stands for the env's joint action ``a_dis`` in ``obs`` (the same index
+        but with ``canonical_order``, whose rows are in the state's rank order)."""
+        if not self.cfg.canonical_order:
+            return a_dis
+        return int(np.flatnonzero(table_env_rows(self.cfg, self.ranges.m, self.shield, obs) == a_dis)[0])
+
     def relabelled(self, latent: np.ndarray, a_dis: int, obs: np.ndarray) -> np.ndarray:
         """``relabel_latent``: the stored latent with z set to the executed row's code where the mode says."""
-        k1, codes = self.cfg.kappa1, self.decoder.codes_np()
-        row = (
-            int(np.flatnonzero(table_env_rows(self.cfg, self.ranges.m, self.shield, obs) == a_dis)[0])
-            if self.cfg.canonical_order
-            else a_dis
-        )
+        k1, codes, row = self.cfg.kappa1, self.decoder.codes_np(), self.table_row(a_dis, obs)
         if (
             self.cfg.relabel_latent == "inconsistent"
             and nearest_action(latent[:k1].astype(np.float64), codes, None) == row
