@@ -22,6 +22,7 @@ from baselines.common.checkpoint import load_checkpoint
 from baselines.common.evaluation import JointAct, evaluate_objective
 from baselines.common.seeding import make_generators
 from baselines.common.splits import train_eval_split
+from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, build_for_scenario, decode_action, refine_mask, table_env_rows
 from hadmc.config import HaDMCConfig
@@ -64,13 +65,18 @@ def critic_selection(agent: HaDMCAgent) -> JointAct:
     return act
 
 
+def split_deployments(scenario: str, cfg: HaDMCConfig, split: str) -> list[Deployment]:
+    """``"heldout"``: the run's held-out train deployments (as the trainer set them aside); else the
+    standard set's ``split``."""
+    if split == "heldout":
+        return train_eval_split(scenario, cfg.eval_deployments)[1]
+    return load_deployments(scenario, split)
+
+
 def compare(run: pathlib.Path, split: str = "heldout") -> dict[str, float]:
     """Mean objective of the greedy agent and of the critic's selection on ``split``."""
     agent, scenario, cfg = load_agent(run)
-    if split == "heldout":
-        deployments = train_eval_split(scenario, cfg.eval_deployments)[1]
-    else:
-        deployments = load_deployments(scenario, split)
+    deployments = split_deployments(scenario, cfg, split)
     return {
         "greedy": evaluate_objective(agent.greedy, deployments)["eval/objective"],
         "critic": evaluate_objective(critic_selection(agent), deployments)["eval/objective"],

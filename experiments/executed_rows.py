@@ -20,12 +20,10 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from baselines.common.splits import train_eval_split
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
-from drone_charger_marl.standard_set import load_deployments
-from experiments.critic_selection import load_agent
+from experiments.critic_selection import load_agent, split_deployments
 from hadmc.agent import HaDMCAgent
 from hadmc.decoder import nearest_action
 
@@ -67,11 +65,7 @@ def main(argv: list[str] | None = None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     agent, scenario, cfg = load_agent(args.run)
-    if args.split == "heldout":
-        deployments = train_eval_split(scenario, cfg.eval_deployments)[1]
-    else:
-        deployments = load_deployments(scenario, args.split)
-    overridden, stages = overridden_stages(agent, deployments, args.explore)
+    overridden, stages = overridden_stages(agent, split_deployments(scenario, cfg, args.split), args.explore)
     policy = "exploring" if args.explore else "greedy"
     print(
         f"{args.run} {args.split}, {policy}: {overridden}/{stages} stages ({overridden / stages:.2f}) "
