@@ -108,9 +108,29 @@ def refine_mask(
         return mask
     if shield is not None:  # first: charging in place may be the only way on from a dead end
         mask = shield.refine(obs, mask, visited, cfg.defer_charging)
+        if cfg.grd_charge_point:
+            mask = charge_at_grd_point(obs, mask, m, shield)
     if cfg.mask_idle_rendezvous:
         mask = forbid_idle_rendezvous(obs, mask, m)
     return mask
+
+
+def charge_at_grd_point(
+    obs: np.ndarray, mask: np.ndarray | None, m: int, shield: Shield
+) -> np.ndarray | None:
+    """``grd_charge_point``: the charge rows cut to the one of GRD's charging point in ``obs``
+    (``DecisionFeatures.charge_point_now``). Unchanged where GRD would not charge now or the mask
+    forbids its point (the two read the observation's energy with different tolerances)."""
+    if mask is None or not mask[:m].any():
+        return mask
+    features = _anchor_features(len(obs), m, shield.area_size, shield.capacity, shield.tau_scale)
+    point = int(features.charge_point_now(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0])
+    if point < 0 or not mask[point]:
+        return mask
+    cut = np.array(mask, copy=True)
+    cut[:m] = 0
+    cut[point] = mask[point]
+    return cut
 
 
 def build_features(cfg: HaDMCConfig, obs_dim: int, constants: Shield | None) -> DecisionFeatures | None:

@@ -138,6 +138,13 @@ class HaDMCConfig:
     (``hadmc.shield.Shield.refine``). Not lossless: a schedule that charges early, where the
     charger already stands, loses that move; GRD's and GRD-ED's schedules (0.69-0.75 and 0.88-0.94
     of the optimum) keep all of theirs. Off by default."""
+    grd_charge_point: bool = False
+    """Learner-side, not the paper's; needs ``defer_charging``: where the drone charges is GRD's
+    choice, the charging point GRD's rules 2 and 3 pick in this state (``hadmc.features.
+    DecisionFeatures.charge_point``), whenever the refined mask allows it; the other charge rows are
+    forbidden. With ``defer_charging``, ``full_observation`` and ``full_charge`` as well, every drone
+    decision is GRD's and HaDMC learns only where the charger goes while the drone observes: the
+    part of the schedule GRD-ED gains on. Not lossless. Off by default."""
     full_observation: bool = False
     """Learner-side, not the paper's: every observation lasts tau_max (the top of the time range;
     the env clips it to p_{i+1}'s own tau_max, the shield to the survivable time), whatever the
@@ -288,6 +295,10 @@ class HaDMCConfig:
             raise ConfigError("shield_memory (True) needs shield (False); set shield=True as well.")
         if self.defer_charging and not self.shield:
             raise ConfigError("defer_charging (True) needs shield (False); set shield=True as well.")
+        if self.grd_charge_point and not self.defer_charging:
+            raise ConfigError(
+                "grd_charge_point (True) needs defer_charging (False); set defer_charging=True as well."
+            )
         if self.demonstrations not in ("", "GRD-ED"):  # hadmc.demonstrations.DEMONSTRATORS
             raise ConfigError(f"demonstrations ({self.demonstrations!r}) must be '' (none) or 'GRD-ED'.")
         if self.lookahead_features and not self.decision_features:

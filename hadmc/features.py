@@ -159,6 +159,13 @@ class DecisionFeatures(nn.Module):
         point, charges, _ = self._next_charge(*self._drone(obs))
         return torch.where(charges, point, -1)
 
+    def charge_point_now(self, obs: torch.Tensor) -> torch.Tensor:
+        """(B, obs_dim) -> (B,) long: where GRD charges at this stage (rules 2 and 3, in the
+        observation's order), -1 where GRD observes p_{i+1} or flies home now."""
+        drone = self._drone(obs)
+        point, charges, first = self._next_charge(*drone)
+        return torch.where(charges & (first == drone[2]), point, -1)
+
     def _shortfall(self, *drone: torch.Tensor) -> list[torch.Tensor]:
         """The ``lookahead`` features: [one-hot (B, m) of the charging point, PoIs before (B, 1)]
         (``drone``: the quantities of ``_drone``)."""
