@@ -118,7 +118,7 @@ def refine_mask(
 def charge_at_grd_point(
     obs: np.ndarray, mask: np.ndarray | None, m: int, shield: Shield
 ) -> np.ndarray | None:
-    """``grd_charge_point``: the charge rows cut to the one of GRD's charging point in ``obs``
+    """``grd_charge_point``: the charge rows cut to the row of GRD's charging point in ``obs``
     (``DecisionFeatures.charge_point_now``). Unchanged where GRD would not charge now or the mask
     forbids its point (the two read the observation's energy with different tolerances)."""
     if mask is None or not mask[:m].any():

@@ -141,10 +141,11 @@ class HaDMCConfig:
     grd_charge_point: bool = False
     """Learner-side, not the paper's; needs ``defer_charging``: where the drone charges is GRD's
     choice, the charging point GRD's rules 2 and 3 pick in this state (``hadmc.features.
-    DecisionFeatures.charge_point``), whenever the refined mask allows it; the other charge rows are
-    forbidden. With ``defer_charging``, ``full_observation`` and ``full_charge`` as well, every drone
-    decision is GRD's and HaDMC learns only where the charger goes while the drone observes: the
-    part of the schedule GRD-ED gains on. Not lossless. Off by default."""
+    DecisionFeatures.charge_point_now``), whenever the refined mask allows it; the other charge rows
+    are forbidden. With ``defer_charging``, ``full_observation`` and ``full_charge`` as well, the
+    drone's one choice left is to observe for less than tau_max where GRD would charge; HaDMC learns
+    mostly where the charger goes while the drone observes, the part of the schedule GRD-ED gains
+    on. Not lossless. Off by default (measured in docs/hadmc.md: worse than without it)."""
     full_observation: bool = False
     """Learner-side, not the paper's: every observation lasts tau_max (the top of the time range;
     the env clips it to p_{i+1}'s own tau_max, the shield to the survivable time), whatever the
