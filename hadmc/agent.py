@@ -82,9 +82,17 @@ def table_env_rows(cfg: HaDMCConfig, m: int, shield: Shield | None, obs: np.ndar
     if cfg.canonical_key == "grd":
         if shield is None:
             raise ConfigError("canonical_key ('grd') needs the shield's constants; got shield None.")
-        features = _anchor_features(len(obs), m, shield.area_size, shield.capacity, shield.tau_scale)
-        anchor = int(features.charge_point(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0])
+        anchor = grd_point(obs, m, shield, now=False)
     return env_rows(obs, m, cfg.canonical_key, anchor)
+
+
+def grd_point(obs: np.ndarray, m: int, shield: Shield, now: bool) -> int:
+    """The charging point GRD charges at next if the drone observes on from ``obs``
+    (``DecisionFeatures.charge_point``), or, with ``now``, at this stage (``charge_point_now``);
+    -1 where it would not."""
+    features = _anchor_features(len(obs), m, shield.area_size, shield.capacity, shield.tau_scale)
+    find = features.charge_point_now if now else features.charge_point
+    return int(find(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0])
 
 
 @functools.lru_cache(maxsize=8)
@@ -123,8 +131,7 @@ def charge_at_grd_point(
     forbids its point (the two read the observation's energy with different tolerances)."""
     if mask is None or not mask[:m].any():
         return mask
-    features = _anchor_features(len(obs), m, shield.area_size, shield.capacity, shield.tau_scale)
-    point = int(features.charge_point_now(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0])
+    point = grd_point(obs, m, shield, now=True)
     if point < 0 or not mask[point]:
         return mask
     cut = np.array(mask, copy=True)
