@@ -22,7 +22,7 @@ from hadmc.canonical import env_rows
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous, nearest_action
 from hadmc.features import DecisionFeatures
-from hadmc.networks import FeatureTwinCritic, LatentActor
+from hadmc.networks import FeatureTwinCritic, LatentActor, RowFeatureTwinCritic
 from hadmc.shield import Shield, Visits
 
 
@@ -199,6 +199,11 @@ class HaDMCAgent:
         features = build_features(cfg, obs_dim, shield)
         if features is None:
             critic = TwinCritic(obs_dim, cfg.kappa1 + cfg.x_dim, cfg.hidden)
+        elif cfg.row_features:  # the table is frozen (a config check), so its codes are final now
+            codes = torch.as_tensor(self.decoder.codes_np(), dtype=torch.float32)
+            critic = RowFeatureTwinCritic(
+                features, codes, cfg.kappa1 + cfg.x_dim, cfg.hidden, cfg.row_temperature
+            )
         else:
             critic = FeatureTwinCritic(features, cfg.kappa1 + cfg.x_dim, cfg.hidden)
         kaiming_init(critic, gens.torch)

@@ -232,6 +232,18 @@ class HaDMCConfig:
     rule; the table does not change during RL, so this is exact at store time); ``"always"``: every
     stored z is the executed row's code (the critic sees the action taken, as in Wolpertinger).
     "" (the paper's: the actor's noisy z)."""
+    row_features: bool = False
+    """Learner-side, not the paper's; needs ``decision_features`` and ``freeze_table``: the critic also
+    reads the per-point decision features of the row that z stands for, gathered softly:
+    sum_i w_i(z) f_i with w = softmax(-||z - tanh(q_i)||^2 / ``row_temperature``) over the 2m rows,
+    f_i = (row i's charging point's four per-point features, its ``lookahead`` flag, row i's a).
+    Why: an MLP on [features(s), z] must itself learn which point's features z points at, the
+    indexing an MLP does badly; this hands them over, differentiable in z, so dQ/dz can say "that
+    point is nearer". ``hadmc.networks.RowFeatureTwinCritic``. Off by default."""
+    row_temperature: float = 0.02
+    """``row_features``' softmax temperature, in squared z distance (> 0). The circle code's
+    neighbouring rows are 0.1 (m = 16) to 1.7 (m = 4) apart squared, so at a row's code its weight
+    is nearly 1, and halfway between two rows it is 1/2 each."""
 
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
@@ -338,6 +350,14 @@ class HaDMCConfig:
             )
         if self.relabel_latent not in RELABEL_MODES:
             raise ConfigError(f"relabel_latent ({self.relabel_latent!r}) must be one of {RELABEL_MODES}.")
+        if self.row_features and not (self.decision_features and self.freeze_table):
+            raise ConfigError(
+                f"row_features (True) needs decision_features ({self.decision_features!r}) and freeze_table "
+                f"({self.freeze_table!r}); set both True as well."
+            )
+        t = self.row_temperature
+        if isinstance(t, bool) or not isinstance(t, (int, float)) or not t > 0:
+            raise ConfigError(f"row_temperature ({self.row_temperature!r}) must be > 0.")
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
 

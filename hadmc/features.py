@@ -142,6 +142,21 @@ class DecisionFeatures(nn.Module):
             parts.extend(self._shortfall(here, energy, done, flight, gamma_o, pois, cps))
         return torch.cat([obs, torch.cat(parts, dim=1).to(obs.dtype)], dim=1)
 
+    @property
+    def point_size(self) -> int:
+        """How many of the features are each charging point's own: four, and the ``lookahead`` flag."""
+        return 4 + int(self.lookahead)
+
+    def per_point(self, features: torch.Tensor) -> torch.Tensor:
+        """This module's output (B, out_dim) -> (B, m, ``point_size``): the per-point features (the
+        four (B, m) blocks and the ``lookahead`` one-hot), point by point."""
+        m, start = self.m, self.out_dim - feature_size(self.m, self.lookahead)
+        blocks = features[:, start : start + 4 * m].reshape(-1, 4, m)
+        if self.lookahead:
+            flag = start + 4 * m + 5
+            blocks = torch.cat([blocks, features[:, flag : flag + m].unsqueeze(1)], dim=1)
+        return blocks.transpose(1, 2)
+
     def _drone(self, obs: torch.Tensor) -> tuple[torch.Tensor, ...]:
         """(here, energy, PoIs done, flight energy per distance, gamma_o, PoI blocks, cp positions)."""
         n, m, a = self.n, self.m, self.area

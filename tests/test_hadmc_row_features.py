@@ -1,0 +1,103 @@
+"""The row_features option: the critic reads the per-point features of the row z stands for."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from baselines.common.checkpoint import load_checkpoint
+from drone_charger_marl.episodes import replay_stages, run_episode
+from drone_charger_marl.errors import ConfigError
+from drone_charger_marl.joint import JointEnv
+from drone_charger_marl.standard_set import load_deployments
+from hadmc.agent import build_features
+from hadmc.config import HaDMCConfig, budget_config
+from hadmc.decoder import table_rows
+from hadmc.features import feature_size
+from hadmc.networks import RowFeatureTwinCritic
+from hadmc.policy import HaDMCPolicy
+from hadmc.shield import Shield
+from hadmc.trainer import RUN_KIND, train_hadmc
+
+RECIPE = {
+    "shield": True,
+    "decision_features": True,
+    "lookahead_features": True,
+    "canonical_order": True,
+    "table_code": "circle",
+    "freeze_table": True,
+}
+
+
+def _observations(scenario: str, count: int) -> tuple[torch.Tensor, Shield, int]:
+    """Start observations of ``count`` test deployments, their constants, and m."""
+    deps = load_deployments(scenario, "test")[:count]
+    env = JointEnv(deployments=deps)
+    obs = [env.reset(options={"deployment": d})[0] for d in deps]
+    return torch.as_tensor(np.stack(obs)), Shield.from_params(env.m, deps[0].params), env.m
+
+
+def _critic(scenario: str, temperature: float = 0.02) -> tuple[RowFeatureTwinCritic, torch.Tensor, int]:
+    obs, shield, m = _observations(scenario, 4)
+    cfg = HaDMCConfig(**RECIPE, row_features=True)
+    features = build_features(cfg, obs.shape[1], shield)
+    codes = torch.tanh(table_rows("circle", 2 * m, cfg.kappa1))
+    return RowFeatureTwinCritic(features, codes, cfg.kappa1 + cfg.x_dim, (32, 32), temperature), obs, m
+
+
+def test_per_point_reads_each_points_four_blocks_and_its_lookahead_flag() -> None:
+    critic, obs, m = _critic("SR3")
+    features = critic.features
+    f = features(obs)
+    start = features.out_dim - feature_size(m, True)
+    points = features.per_point(f)
+    assert points.shape == (len(obs), m, 5) and features.point_size == 5
+    for k in range(m):
+        for block in range(4):
+            assert torch.equal(points[:, k, block], f[:, start + block * m + k])
+        assert torch.equal(points[:, k, 4], f[:, start + 4 * m + 5 + k])
+    assert points[:, :, 4].sum(dim=1).le(1).all()  # the lookahead one-hot
+
+
+def test_at_a_rows_code_the_critic_reads_that_rows_features_and_z_moves_them() -> None:
+    critic, obs, m = _critic("SA2", temperature=1e-4)
+    f = critic.features(obs)
+    points = critic.features.per_point(f)
+    for row in (0, 3, m, 2 * m - 1):
+        z = critic.codes[row].expand(len(obs), -1)
+        action = torch.cat([z, torch.zeros(len(obs), 14)], dim=1)
+        gathered = critic.state_input(obs, action)[:, f.shape[1] :]
+        want = torch.cat([points[:, row % m], torch.full((len(obs), 1), float(row >= m))], dim=1)
+        torch.testing.assert_close(gathered, want)
+    # halfway between two observing rows, with the default temperature, the gradient of g in z is not 0
+    critic.temperature = 0.02
+    z = ((critic.codes[m + 2] + critic.codes[m + 3]) / 2).expand(len(obs), -1).clone().requires_grad_(True)
+    action = torch.cat([z, torch.zeros(len(obs), 14)], dim=1)
+    critic.state_input(obs, action)[:, f.shape[1] :].sum().backward()
+    assert z.grad is not None and z.grad.abs().sum() > 0
+
+
+def test_row_features_config_checks() -> None:
+    with pytest.raises(ConfigError, match=r"row_features \(True\) needs decision_features \(False\)"):
+        HaDMCConfig(freeze_table=True, row_features=True)
+    with pytest.raises(ConfigError, match=r"and freeze_table \(False\)"):
+        HaDMCConfig(decision_features=True, row_features=True)
+    for bad in (0, -0.1, "0.02", True):
+        with pytest.raises(ConfigError, match=r"row_temperature \(.*\) must be > 0"):
+            HaDMCConfig(row_temperature=bad)
+    assert not HaDMCConfig().row_features  # off by default
+
+
+def test_a_run_with_the_option_keeps_its_codes_and_its_policy_file_replays(tmp_path) -> None:
+    cfg = budget_config("smoke", 400, **RECIPE, row_features=True)
+    result = train_hadmc("SR1", cfg, 0, tmp_path / "run", progress=False)
+    saved = load_checkpoint(tmp_path / "run" / "checkpoint.pt", (RUN_KIND,))["agent"]
+    critic_codes = saved["td3"]["critic"]["codes"]
+    # the critic's codes are the decoder's table after training: the frozen table did not move
+    assert torch.equal(critic_codes, torch.tanh(saved["decoder"]["table.weight"]).float())
+    policy = HaDMCPolicy(result.policy_path)
+    assert policy.cfg.row_features
+    for d in load_deployments("SR1", "test")[:2]:
+        episode = run_episode(policy, d)
+        assert episode.stages and replay_stages(d, episode.stages) == episode.metrics
