@@ -24,7 +24,7 @@ from baselines.common.seeding import make_generators
 from baselines.common.splits import train_eval_split
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.agent import HaDMCAgent, build_for_scenario, decode_action, refine_mask, table_env_rows
+from hadmc.agent import HaDMCAgent, build_for_scenario, critic_choice, decode_action
 from hadmc.config import HaDMCConfig
 from hadmc.shield import Visits
 from hadmc.trainer import RUN_KIND
@@ -40,25 +40,15 @@ def load_agent(run: pathlib.Path) -> tuple[HaDMCAgent, str, HaDMCConfig]:
 
 
 def critic_selection(agent: HaDMCAgent) -> JointAct:
-    """The agent's greedy action with a_dis replaced by the critic's best allowed row."""
+    """The agent's greedy action with a_dis replaced by the critic's best allowed row
+    (``hadmc.agent.critic_choice``, what the ``select_by_critic`` option acts with)."""
     cfg, ranges = agent.cfg, agent.ranges
-    codes = agent.decoder.codes_np().astype(np.float32)
+    codes = agent.decoder.codes_np()
     visits = Visits() if cfg.shield_memory else None
 
-    @torch.no_grad()
     def act(obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
         latent = agent.latent(obs)
-        visited = visits.update(obs, ranges.m) if visits is not None else None
-        refined = refine_mask(cfg, ranges.m, agent.shield, mask, obs, visited)
-        if refined is not None and cfg.canonical_order:  # table row k acts as env action rows[k]
-            refined = refined[table_env_rows(cfg, ranges.m, agent.shield, obs)]
-        allowed = np.flatnonzero(refined) if refined is not None and refined.any() else np.arange(len(codes))
-        x = np.repeat(latent[None, cfg.kappa1 :], len(allowed), axis=0)
-        candidates = torch.as_tensor(np.concatenate([codes[allowed], x], axis=1))
-        states = torch.as_tensor(np.repeat(obs[None], len(allowed), axis=0), dtype=torch.float32)
-        best = int(allowed[int(agent.td3.critic.q1_value(states, candidates).argmax())])
-        # the chosen row with the actor's x, decoded as the agent decodes (the memory's update is idempotent)
-        chosen = np.concatenate([codes[best], latent[cfg.kappa1 :]])
+        chosen = critic_choice(cfg, agent.td3.critic, codes, ranges, agent.shield, latent, mask, obs, visits)
         a_dis, time = decode_action(cfg, agent.decoder, ranges, agent.shield, chosen, mask, obs, visits)
         return a_dis, np.array([time], dtype=np.float32)
 

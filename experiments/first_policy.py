@@ -48,6 +48,7 @@ def first_policy_file(scenario: str, path: pathlib.Path, **overrides) -> pathlib
         agent.decoder,
         setup.shield,
         {"step": 0},
+        agent.td3.critic,
     )
     return path
 

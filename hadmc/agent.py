@@ -172,6 +172,51 @@ def build_actor(
     return actor
 
 
+def build_critic(
+    cfg: HaDMCConfig, obs_dim: int, generator: torch.Generator, constants: Shield | None, codes: np.ndarray
+) -> TwinCritic:
+    """TD3's twin critic for ``cfg`` (``codes``: the table's tanh(q), read with ``row_features``,
+    whose table is frozen, so they are final when the agent is built)."""
+    features = build_features(cfg, obs_dim, constants)
+    action_dim = cfg.kappa1 + cfg.x_dim
+    if features is None:
+        critic = TwinCritic(obs_dim, action_dim, cfg.hidden)
+    elif cfg.row_features:
+        rows = torch.as_tensor(codes, dtype=torch.float32)
+        critic = RowFeatureTwinCritic(features, rows, action_dim, cfg.hidden, cfg.row_temperature)
+    else:
+        critic = FeatureTwinCritic(features, action_dim, cfg.hidden)
+    kaiming_init(critic, generator)
+    return critic
+
+
+@torch.no_grad()
+def critic_choice(
+    cfg: HaDMCConfig,
+    critic: TwinCritic,
+    codes: np.ndarray,
+    ranges: TimeMap,
+    shield: Shield | None,
+    latent: np.ndarray,
+    mask: np.ndarray | None,
+    obs: np.ndarray,
+    visits: Visits | None = None,
+) -> np.ndarray:
+    """``select_by_critic``: ``latent`` with z set to the code of the row, among those the refined
+    mask allows (all where it allows none), with the highest Q1(s, [code, x]); decoded by
+    ``decode_action`` as usual, it plays that row (``visits``' update is idempotent)."""
+    visited = visits.update(obs, ranges.m) if visits is not None else None
+    refined = refine_mask(cfg, ranges.m, shield, mask, obs, visited)
+    if refined is not None and cfg.canonical_order:  # table row k acts as env action rows[k]
+        refined = refined[table_env_rows(cfg, ranges.m, shield, obs)]
+    allowed = np.flatnonzero(refined) if refined is not None and refined.any() else np.arange(len(codes))
+    x = np.repeat(latent[None, cfg.kappa1 :], len(allowed), axis=0)
+    candidates = torch.as_tensor(np.concatenate([codes[allowed], x], axis=1), dtype=torch.float32)
+    states = torch.as_tensor(np.repeat(obs[None], len(allowed), axis=0), dtype=torch.float32)
+    best = int(allowed[int(critic.q1_value(states, candidates).argmax())])
+    return np.concatenate([codes[best], latent[cfg.kappa1 :]]).astype(np.float32)
+
+
 class HaDMCAgent:
     """Acts with latent actions decoded into joint hybrid actions; learns with TD3 on (s, [z, x])."""
 
@@ -196,17 +241,7 @@ class HaDMCAgent:
         self.visits = {s: Visits() for s in ("explore", "greedy", "demo")} if cfg.shield_memory else {}
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
         actor = build_actor(cfg, obs_dim, gens.torch, shield)
-        features = build_features(cfg, obs_dim, shield)
-        if features is None:
-            critic = TwinCritic(obs_dim, cfg.kappa1 + cfg.x_dim, cfg.hidden)
-        elif cfg.row_features:  # the table is frozen (a config check), so its codes are final now
-            codes = torch.as_tensor(self.decoder.codes_np(), dtype=torch.float32)
-            critic = RowFeatureTwinCritic(
-                features, codes, cfg.kappa1 + cfg.x_dim, cfg.hidden, cfg.row_temperature
-            )
-        else:
-            critic = FeatureTwinCritic(features, cfg.kappa1 + cfg.x_dim, cfg.hidden)
-        kaiming_init(critic, gens.torch)
+        critic = build_critic(cfg, obs_dim, gens.torch, shield, self.decoder.codes_np())
         hp = TD3Hyperparameters(
             actor_lr=cfg.actor_lr or cfg.lr,
             critic_lr=cfg.lr,
@@ -298,7 +333,13 @@ class HaDMCAgent:
         return out
 
     def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
-        return self.to_env_action(self.latent(obs), mask, obs)
+        latent = self.latent(obs)
+        if self.cfg.select_by_critic:
+            codes, visits = self.decoder.codes_np(), self.visits.get("greedy")
+            latent = critic_choice(
+                self.cfg, self.td3.critic, codes, self.ranges, self.shield, latent, mask, obs, visits
+            )
+        return self.to_env_action(latent, mask, obs)
 
     def update(self, replay: ReplayBuffer) -> dict[str, float]:
         """One TD3 step on a replay batch (and, with demonstrations, a batch of them beside it)."""

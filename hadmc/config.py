@@ -245,6 +245,15 @@ class HaDMCConfig:
     neighbouring rows are 0.1 (m = 16) to 1.7 (m = 4) apart squared, so at a row's code its weight
     is nearly 1, and halfway between two rows it is 1/2 each."""
 
+    select_by_critic: bool = False
+    """Learner-side, not the paper's: acting greedily (the held-out evaluations, the policy files, the
+    leaderboard), a_dis is the allowed table row with the highest Q1(s, [tanh(q_i), x]) (x: the
+    actor's) instead of the allowed row nearest the actor's z: Wolpertinger's selection (Dulac-Arnold
+    et al. 2015) over all 2m rows. Exploring is unchanged, so training is too; only the policy that
+    is scored and kept differs, and the policy file also holds the critic. Why: with
+    ``row_features`` the critic ranks the rows better than the actor follows it
+    (``experiments/critic_selection.py``). Off by default."""
+
     def __post_init__(self) -> None:
         if self.variant not in VARIANTS:
             raise ConfigError(f"variant ({self.variant!r}) must be one of {VARIANTS}.")

@@ -1,8 +1,8 @@
 """A trained HaDMC model as a leaderboard ``Policy`` on the two-agent ParallelEnv.
 
 The policy file holds only what acting needs (actor, decoder with its latent bounds, the
-config and the scenario's sizes), a few hundred kB, so reference checkpoints can ship with
-the package. It acts from observations and the env's masks only.
+config and the scenario's sizes; with ``select_by_critic`` also the critic), a few hundred kB, so
+reference checkpoints can ship with the package. It acts from observations and the env's masks only.
 """
 
 from __future__ import annotations
@@ -18,9 +18,9 @@ from baselines.common.joint_policy import joint_to_parallel
 from baselines.common.time_map import TimeMap
 from drone_charger_marl import constants as C
 from drone_charger_marl.env import DRONE, DroneChargerParallelEnv
-from drone_charger_marl.errors import CheckpointError
+from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import joint_mask
-from hadmc.agent import build_actor, build_decoder, decode_action
+from hadmc.agent import build_actor, build_critic, build_decoder, critic_choice, decode_action
 from hadmc.config import HaDMCConfig
 from hadmc.shield import Shield, Visits
 
@@ -39,7 +39,16 @@ def save_policy(
     decoder: torch.nn.Module,
     shield: Shield,
     info: dict[str, Any],
+    critic: torch.nn.Module | None = None,
 ) -> None:
+    """``critic`` is needed (and stored) with ``cfg.select_by_critic`` only."""
+    extra: dict[str, Any] = {}
+    if cfg.select_by_critic:
+        if critic is None:
+            raise ConfigError(
+                "config select_by_critic (True) needs the critic in the policy file; got critic None."
+            )
+        extra["critic"] = {k: v.cpu() for k, v in critic.state_dict().items()}
     save_checkpoint(
         path,
         POLICY_KIND,
@@ -54,6 +63,7 @@ def save_policy(
                 k: v.cpu() for k, v in decoder.state_dict().items() if not k.startswith(TRAINING_ONLY)
             },
             "info": info,
+            **extra,
         },
     )
 
@@ -79,6 +89,12 @@ class HaDMCPolicy:
             missing, unexpected = self.decoder.load_state_dict(data["decoder"], strict=False)
             if unexpected or any(not k.startswith(TRAINING_ONLY) for k in missing):
                 raise KeyError(f"decoder weights missing {missing} or unexpected {unexpected}")
+            self.critic: torch.nn.Module | None = None
+            if self.cfg.select_by_critic:
+                codes = self.decoder.codes_np()
+                self.critic = build_critic(self.cfg, int(data["obs_dim"]), gen, constants, codes)
+                self.critic.load_state_dict(data["critic"])
+                self.critic.eval()
         except (KeyError, TypeError, RuntimeError, ValueError) as e:
             raise CheckpointError(f"policy checkpoint ({str(path)!r}) is malformed: {e}") from e
         if scenario is not None and C.SCENARIO_SIZES[scenario][1:] != C.SCENARIO_SIZES[self.scenario][1:]:
@@ -99,6 +115,11 @@ class HaDMCPolicy:
     @torch.no_grad()
     def joint_action(self, obs: np.ndarray, mask: np.ndarray | None) -> tuple[int, float]:
         latent = self.actor(torch.as_tensor(obs, dtype=torch.float32).unsqueeze(0))[0].numpy()
+        if self.critic is not None:
+            codes = self.decoder.codes_np()
+            latent = critic_choice(
+                self.cfg, self.critic, codes, self.ranges, self.shield, latent, mask, obs, self.visits
+            )
         return decode_action(self.cfg, self.decoder, self.ranges, self.shield, latent, mask, obs, self.visits)
 
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict[str, Any]]) -> dict[str, Any]:

@@ -123,6 +123,7 @@ def train_hadmc(
             agent.decoder,
             shield,
             {"step": loop.state.steps, "seed": seed, **scalars},
+            agent.td3.critic,
         )
 
     demos: ReplayBuffer | None = None
@@ -169,6 +170,7 @@ def train_hadmc(
         agent.decoder,
         shield,
         {"step": state.steps, "seed": seed},
+        agent.td3.critic,
     )
     return TrainResult(out / "policy.pt", state)
 

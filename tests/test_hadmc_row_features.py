@@ -1,4 +1,5 @@
-"""The row_features option: the critic reads the per-point features of the row z stands for."""
+"""The row_features option (the critic reads the per-point features of the row z stands for) and
+select_by_critic (acting greedily, the critic picks the row)."""
 
 from __future__ import annotations
 
@@ -7,16 +8,20 @@ import pytest
 import torch
 
 from baselines.common.checkpoint import load_checkpoint
+from baselines.common.evaluation import evaluate_objective
+from baselines.common.seeding import make_generators
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
-from hadmc.agent import build_features
+from experiments.critic_selection import load_agent
+from experiments.same_training import read_metrics
+from hadmc.agent import build_features, build_for_scenario
 from hadmc.config import HaDMCConfig, budget_config
 from hadmc.decoder import table_rows
 from hadmc.features import feature_size
 from hadmc.networks import RowFeatureTwinCritic
-from hadmc.policy import HaDMCPolicy
+from hadmc.policy import HaDMCPolicy, save_policy
 from hadmc.shield import Shield
 from hadmc.trainer import RUN_KIND, train_hadmc
 
@@ -101,3 +106,37 @@ def test_a_run_with_the_option_keeps_its_codes_and_its_policy_file_replays(tmp_p
     for d in load_deployments("SR1", "test")[:2]:
         episode = run_episode(policy, d)
         assert episode.stages and replay_stages(d, episode.stages) == episode.metrics
+
+
+def test_select_by_critic_leaves_training_alone_and_its_policy_file_acts_as_the_agent(tmp_path) -> None:
+    runs = {}
+    for select in (False, True):
+        cfg = budget_config("smoke", 600, **RECIPE, row_features=True, select_by_critic=select)
+        train_hadmc("SR1", cfg, 0, tmp_path / str(select), progress=False)
+        runs[select] = read_metrics(str(tmp_path / str(select)))
+    trained = {k: v for k, v in runs[False].items() if not k[1].startswith(("eval/", "charts/steps"))}
+    assert trained and trained == {k: v for k, v in runs[True].items() if k in trained}
+    agent, scenario, cfg = load_agent(tmp_path / "True")
+    assert cfg.select_by_critic and scenario == "SR1"
+    policy = HaDMCPolicy(tmp_path / "True" / "policy_last.pt")
+    assert policy.critic is not None
+    deps = load_deployments("SR1", "test")[:3]
+    by_agent = evaluate_objective(agent.greedy, deps)["eval/objective"]
+    episodes = [run_episode(policy, d) for d in deps]
+    assert by_agent == pytest.approx(np.mean([e.metrics["objective"] for e in episodes]), abs=1e-12)
+    for d, episode in zip(deps, episodes, strict=True):
+        assert replay_stages(d, episode.stages) == episode.metrics
+    # the critic's choice is not the actor's nearest row everywhere (else the test shows nothing)
+    nearest = HaDMCPolicy(tmp_path / "False" / "policy_last.pt")
+    assert any(run_episode(nearest, d).stages != e.stages for d, e in zip(deps, episodes, strict=True))
+
+
+def test_a_policy_file_that_selects_by_critic_needs_the_critic(tmp_path) -> None:
+    cfg = budget_config("smoke", 200, **RECIPE, row_features=True, select_by_critic=True)
+    setup = build_for_scenario(cfg, "SR1", make_generators(0), torch.device("cpu"))
+    agent = setup.agent
+    args = (cfg, "SR1", setup.obs_dim, setup.ranges, agent.td3.actor, agent.decoder, setup.shield, {})
+    with pytest.raises(ConfigError, match=r"select_by_critic \(True\) needs the critic"):
+        save_policy(tmp_path / "p.pt", *args)
+    save_policy(tmp_path / "p.pt", *args, agent.td3.critic)
+    assert HaDMCPolicy(tmp_path / "p.pt").critic is not None
