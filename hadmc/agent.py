@@ -211,9 +211,12 @@ def critic_choice(
         refined = refined[table_env_rows(cfg, ranges.m, shield, obs)]
     allowed = np.flatnonzero(refined) if refined is not None and refined.any() else np.arange(len(codes))
     x = np.repeat(latent[None, cfg.kappa1 :], len(allowed), axis=0)
-    candidates = torch.as_tensor(np.concatenate([codes[allowed], x], axis=1), dtype=torch.float32)
-    states = torch.as_tensor(np.repeat(obs[None], len(allowed), axis=0), dtype=torch.float32)
-    best = int(allowed[int(critic.q1_value(states, candidates).argmax())])
+    device = next(critic.parameters()).device  # the agent's (--device), or the policy file's CPU
+    candidates = torch.as_tensor(
+        np.concatenate([codes[allowed], x], axis=1), dtype=torch.float32, device=device
+    )
+    states = torch.as_tensor(np.repeat(obs[None], len(allowed), axis=0), dtype=torch.float32, device=device)
+    best = int(allowed[int(critic.q1_value(states, candidates).argmax().cpu())])
     return np.concatenate([codes[best], latent[cfg.kappa1 :]]).astype(np.float32)
 
 

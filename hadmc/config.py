@@ -244,7 +244,6 @@ class HaDMCConfig:
     """``row_features``' softmax temperature, in squared z distance (> 0). The circle code's
     neighbouring rows are 0.1 (m = 16) to 1.7 (m = 4) apart squared, so at a row's code its weight
     is nearly 1, and halfway between two rows it is 1/2 each."""
-
     select_by_critic: bool = False
     """Learner-side, not the paper's: acting greedily (the held-out evaluations, the policy files, the
     leaderboard), a_dis is the allowed table row with the highest Q1(s, [tanh(q_i), x]) (x: the

@@ -1,8 +1,9 @@
 """A trained HaDMC model as a leaderboard ``Policy`` on the two-agent ParallelEnv.
 
 The policy file holds only what acting needs (actor, decoder with its latent bounds, the
-config and the scenario's sizes; with ``select_by_critic`` also the critic), a few hundred kB, so
-reference checkpoints can ship with the package. It acts from observations and the env's masks only.
+config and the scenario's sizes), a few hundred kB, so reference checkpoints can ship with the
+package; with ``select_by_critic`` it also holds the critic (SR4: 2.0 MB). It acts from
+observations and the env's masks only.
 """
 
 from __future__ import annotations
