@@ -2,7 +2,7 @@
 
 The policy file holds only what acting needs (actor, decoder with its latent bounds, the
 config and the scenario's sizes), a few hundred kB, so reference checkpoints can ship with the
-package; with ``select_by_critic`` it also holds the critic (SR4: 2.0 MB). It acts from
+package; with ``select_by_critic`` it also holds the critic's Q1 (SR4: 1.4 MB). It acts from
 observations and the env's masks only.
 """
 
@@ -28,6 +28,19 @@ from hadmc.shield import Shield, Visits
 POLICY_KIND = "hadmc-policy"
 TRAINING_ONLY = ("aae.encoder.", "aae.discriminator.")
 """Decoder weights that acting never uses (a_con = decoder(x)); left out of policy files."""
+CRITIC_TRAINING_ONLY = ("q2.",)
+"""Critic weights that acting never uses (``select_by_critic`` ranks the rows by Q1)."""
+
+
+def _acting_part(state: dict[str, torch.Tensor], training_only: tuple[str, ...]) -> dict[str, torch.Tensor]:
+    return {k: v.cpu() for k, v in state.items() if not k.startswith(training_only)}
+
+
+def _load_acting_part(module: torch.nn.Module, state: dict[str, Any], training_only: tuple[str, ...]) -> None:
+    """Load a state dict that may lack the ``training_only`` weights (and nothing else)."""
+    missing, unexpected = module.load_state_dict(state, strict=False)
+    if unexpected or any(not k.startswith(training_only) for k in missing):
+        raise KeyError(f"weights missing {missing} or unexpected {unexpected}")
 
 
 def save_policy(
@@ -49,7 +62,7 @@ def save_policy(
             raise ConfigError(
                 "config select_by_critic (True) needs the critic in the policy file; got critic None."
             )
-        extra["critic"] = {k: v.cpu() for k, v in critic.state_dict().items()}
+        extra["critic"] = _acting_part(critic.state_dict(), CRITIC_TRAINING_ONLY)
     save_checkpoint(
         path,
         POLICY_KIND,
@@ -60,9 +73,7 @@ def save_policy(
             "ranges": {"m": ranges.m, "observe": list(ranges.observe), "charge": list(ranges.charge)},
             "shield": shield.to_dict(),
             "actor": {k: v.cpu() for k, v in actor.state_dict().items()},
-            "decoder": {
-                k: v.cpu() for k, v in decoder.state_dict().items() if not k.startswith(TRAINING_ONLY)
-            },
+            "decoder": _acting_part(decoder.state_dict(), TRAINING_ONLY),
             "info": info,
             **extra,
         },
@@ -87,14 +98,12 @@ class HaDMCPolicy:
             self.actor = build_actor(self.cfg, int(data["obs_dim"]), gen, constants)
             self.decoder = build_decoder(self.cfg, int(data["obs_dim"]), self.ranges.m, gen)
             self.actor.load_state_dict(data["actor"])
-            missing, unexpected = self.decoder.load_state_dict(data["decoder"], strict=False)
-            if unexpected or any(not k.startswith(TRAINING_ONLY) for k in missing):
-                raise KeyError(f"decoder weights missing {missing} or unexpected {unexpected}")
+            _load_acting_part(self.decoder, data["decoder"], TRAINING_ONLY)
             self.critic: torch.nn.Module | None = None
             if self.cfg.select_by_critic:
                 codes = self.decoder.codes_np()
                 self.critic = build_critic(self.cfg, int(data["obs_dim"]), gen, constants, codes)
-                self.critic.load_state_dict(data["critic"])
+                _load_acting_part(self.critic, data["critic"], CRITIC_TRAINING_ONLY)
                 self.critic.eval()
         except (KeyError, TypeError, RuntimeError, ValueError) as e:
             raise CheckpointError(f"policy checkpoint ({str(path)!r}) is malformed: {e}") from e
@@ -126,3 +135,13 @@ class HaDMCPolicy:
     def act(self, observations: dict[str, np.ndarray], infos: dict[str, dict[str, Any]]) -> dict[str, Any]:
         a_dis, time = self.joint_action(observations[DRONE], joint_mask(infos, self.ranges.m))
         return joint_to_parallel(a_dis, time, self.ranges.m)
+
+
+def slim_policy_file(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+    """Rewrite the policy file ``src`` as ``dst`` without the weights acting never uses: for files
+    written before policy files left out the critic's Q2 (``save_policy`` now writes them so)."""
+    data = load_checkpoint(src, (POLICY_KIND,))
+    data["decoder"] = _acting_part(data["decoder"], TRAINING_ONLY)
+    if "critic" in data:
+        data["critic"] = _acting_part(data["critic"], CRITIC_TRAINING_ONLY)
+    save_checkpoint(dst, POLICY_KIND, {k: v for k, v in data.items() if k not in ("format", "kind")})

@@ -46,7 +46,8 @@ BUDGETS: dict[str, Budget] = {
     "cpu": Budget(
         "cpu",
         40_000,
-        "one scenario in <= 10 min on a 2-core CPU (HaDMC with its cpu preset, SR4: 9.7 min measured)",
+        "one scenario in <= 10 min on a 2-core CPU (HaDMC's plain cpu preset, SR4: 9.7 min measured; "
+        "HaDMC's cpu recipe takes 14-22 min, docs/hadmc.md)",
     ),
     "paper": Budget("paper", 8_000_000, "the paper's training length (8e6 env steps)"),
 }

@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 import torch
 
-from baselines.common.checkpoint import load_checkpoint
+from baselines.common.checkpoint import load_checkpoint, save_checkpoint
 from baselines.common.evaluation import evaluate_objective
 from baselines.common.seeding import make_generators
 from drone_charger_marl.episodes import replay_stages, run_episode
-from drone_charger_marl.errors import ConfigError
+from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from drone_charger_marl.standard_set import load_deployments
 from experiments.critic_selection import load_agent
@@ -21,7 +21,7 @@ from hadmc.config import HaDMCConfig, budget_config
 from hadmc.decoder import table_rows
 from hadmc.features import feature_size
 from hadmc.networks import RowFeatureTwinCritic
-from hadmc.policy import HaDMCPolicy, save_policy
+from hadmc.policy import POLICY_KIND, HaDMCPolicy, save_policy, slim_policy_file
 from hadmc.shield import Shield
 from hadmc.trainer import RUN_KIND, train_hadmc
 
@@ -140,3 +140,39 @@ def test_a_policy_file_that_selects_by_critic_needs_the_critic(tmp_path) -> None
         save_policy(tmp_path / "p.pt", *args)
     save_policy(tmp_path / "p.pt", *args, agent.td3.critic)
     assert HaDMCPolicy(tmp_path / "p.pt").critic is not None
+
+
+def test_the_policy_file_keeps_q1_only_and_an_older_file_with_q2_slims_to_the_same_acts(tmp_path) -> None:
+    cfg = budget_config("smoke", 200, **RECIPE, row_features=True, select_by_critic=True)
+    setup = build_for_scenario(cfg, "SR1", make_generators(0), torch.device("cpu"))
+    agent = setup.agent
+    critic = agent.td3.critic
+    save_policy(
+        tmp_path / "p.pt",
+        cfg,
+        "SR1",
+        setup.obs_dim,
+        setup.ranges,
+        agent.td3.actor,
+        agent.decoder,
+        setup.shield,
+        {},
+        critic,
+    )
+    data = load_checkpoint(tmp_path / "p.pt", (POLICY_KIND,))
+    assert data["critic"] and not any(k.startswith("q2.") for k in data["critic"])
+    assert set(data["critic"]) == {k for k in critic.state_dict() if not k.startswith("q2.")}
+    # a file written before (with Q2) acts the same, and slims to the same size and acts
+    old = {k: v for k, v in data.items() if k not in ("format", "kind")}
+    old["critic"] = {k: v.clone() for k, v in critic.state_dict().items()}
+    save_checkpoint(tmp_path / "old.pt", POLICY_KIND, old)
+    slim_policy_file(tmp_path / "old.pt", tmp_path / "slim.pt")
+    assert (tmp_path / "slim.pt").stat().st_size < (tmp_path / "old.pt").stat().st_size
+    d = load_deployments("SR1", "test")[0]
+    stages = [run_episode(HaDMCPolicy(tmp_path / f), d).stages for f in ("p.pt", "old.pt", "slim.pt")]
+    assert stages[0] and stages[0] == stages[1] == stages[2]
+    # a critic missing a Q1 weight is refused
+    broken = dict(old, critic={k: v for k, v in old["critic"].items() if k != "q1.0.weight"})
+    save_checkpoint(tmp_path / "broken.pt", POLICY_KIND, broken)
+    with pytest.raises(CheckpointError, match=r"malformed.*q1\.0\.weight"):
+        HaDMCPolicy(tmp_path / "broken.pt")
