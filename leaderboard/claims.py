@@ -32,7 +32,10 @@ DEFINITIONS = """\
   deployments of a scenario, on the deployments all of those completed; a scenario without two
   such competitors (one of them the claim's) is not compared, and counts as unmeasured.
 
-A claim about a competitor that was not run is ``inconclusive``.
+A claim about a competitor that was not run is ``inconclusive``. Competitors are compared as
+registered: at the ``cpu`` budget HaDMC trains with its ``cpu`` recipe and the two ablations with
+the plain preset (docs/hadmc.md, "Budgets"), so there the ablation claims compare two recipes and
+do not isolate the part an ablation removes.
 """
 
 LEARNS_AT = 0.1
