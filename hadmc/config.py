@@ -456,7 +456,7 @@ CPU_RECIPE: dict[str, Any] = {
     "select_by_critic": True,
 }
 """HaDMC's learner recipe at the ``cpu`` budget, on top of ``BUDGET_LENGTHS["cpu"]``: with it HaDMC
-beats GRD at 40k env steps (docs/hadmc.md "The cpu recipe"). HaDMC only: its AAE and the table's
+beats GRD at 40k env steps (docs/hadmc.md, "Budgets"). HaDMC only: its AAE and the table's
 mutual learning act on nothing under it (full_observation + full_charge fix a_con, freeze_table
 the table), so the two ablations keep the plain ``cpu`` preset, where what they remove matters."""
 
