@@ -75,6 +75,7 @@ def main() -> None:
     cfg = budget_config(
         "cpu",
         40_000,
+        recipe=False,  # the plain cpu preset, on which this study was made
         shield=True,
         shield_memory=True,
         decision_features=True,

@@ -5,11 +5,14 @@ budget's config with ``--set`` overrides, seed 0), trains nothing, saves its act
 policy file and plays that with the leaderboard's episode runner on a split. Printed per scenario:
 the first policy's mean objective, GRD-ED's, and on how many deployments the two are equal. With
 ``canonical_key="grd"`` and ``anchor_start`` (docs/hadmc.md) the first policy is GRD-ED's, which is
-what a training run then starts from.
+what a training run then starts from. The ``cpu`` budget's config is HaDMC's ``cpu`` recipe, whose
+``select_by_critic`` acts by the (untrained) critic: pass ``--set select_by_critic=false`` to see
+the actor's own first policy.
 
     python experiments/first_policy.py SA3 SR3 --set shield=true --set decision_features=true \\
         --set lookahead_features=true --set canonical_order=true --set table_code=circle \\
-        --set defer_charging=true --set canonical_key=grd --set anchor_start=true
+        --set defer_charging=true --set canonical_key=grd --set anchor_start=true \\
+        --set select_by_critic=false
 """
 
 from __future__ import annotations

@@ -32,7 +32,8 @@ def main() -> None:
     p.add_argument("--seed", type=int, default=0)
     args = p.parse_args()
     torch.set_num_threads(1)
-    cfg = budget_config("cpu", 40_000, "full")
+    # the plain cpu preset: HaDMC's cpu recipe freezes the table (freeze_table), which is what is studied here
+    cfg = budget_config("cpu", 40_000, "full", recipe=False)
     steps = cfg.pretrain_steps if args.steps is None else args.steps
     train_deps, _ = train_eval_split(args.scenario, cfg.eval_deployments)
     env = JointEnv(deployments=train_deps)

@@ -464,10 +464,14 @@ VARIANT_RECIPES: dict[tuple[str, str], dict[str, Any]] = {("cpu", "full"): CPU_R
 """(budget, variant) -> learner settings on top of the budget's, which ``overrides`` may replace."""
 
 
-def budget_config(budget: str, env_steps: int, variant: str = "full", **overrides: Any) -> HaDMCConfig:
-    """The config for a named budget of ``env_steps`` policy steps, with ``overrides`` on top."""
+def budget_config(
+    budget: str, env_steps: int, variant: str = "full", *, recipe: bool = True, **overrides: Any
+) -> HaDMCConfig:
+    """The config for a named budget of ``env_steps`` policy steps, with ``overrides`` on top.
+    ``recipe=False`` leaves out ``VARIANT_RECIPES`` (the plain preset, for studies made on it)."""
     if budget not in BUDGET_LENGTHS:
         raise ConfigError(f"budget ({budget!r}) has no HaDMC lengths; known: {sorted(BUDGET_LENGTHS)}.")
     arguments = {"variant": ("variant", variant), "total_steps": ("env_steps", env_steps)}
-    lengths = {**BUDGET_LENGTHS[budget], **VARIANT_RECIPES.get((budget, variant), {})}
+    extra = VARIANT_RECIPES.get((budget, variant), {}) if recipe else {}
+    lengths = {**BUDGET_LENGTHS[budget], **extra}
     return config_for_budget(HaDMCConfig, arguments, lengths, overrides)

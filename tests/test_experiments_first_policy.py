@@ -1,5 +1,6 @@
 """experiments/first_policy.py: with canonical_key "grd" and anchor_start, the untrained agent plays
-GRD-ED's schedule; without anchor_start it does not."""
+GRD-ED's schedule; without anchor_start it does not. Acting by the actor's nearest row: the
+``cpu`` recipe's ``select_by_critic`` (acting by the untrained critic) is switched off."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ GRD_KEY = {
     "full_observation": True,
     "full_charge": True,
     "canonical_key": "grd",
+    "select_by_critic": False,
 }
 
 

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from baselines.common.checkpoint import load_checkpoint
@@ -24,6 +26,9 @@ def test_the_cpu_budget_trains_hadmc_with_the_recipe_and_the_ablations_without_i
         assert not ablation.select_by_critic and not ablation.row_features and ablation.reward != "sparse"
         for name, value in BUDGET_LENGTHS["cpu"].items():
             assert getattr(ablation, name) == value, name
+    # recipe=False: the plain preset, for the studies made on it
+    plain = budget_config("cpu", CPU_STEPS, "full", recipe=False)
+    assert dataclasses.replace(plain, variant="no_ml") == budget_config("cpu", CPU_STEPS, "no_ml")
     # the recipe is only at the cpu budget
     assert not budget_config("paper", 10, "full").select_by_critic
     assert not budget_config("smoke", 10, "full").select_by_critic
