@@ -36,7 +36,7 @@ def measure(scenario: str, updates: int, repeats: int) -> tuple[float, float]:
     from hadmc.agent import build_for_scenario
     from hadmc.config import budget_config
 
-    cfg = budget_config("cpu", 40_000, **RECIPE)
+    cfg = budget_config("cpu", 40_000, recipe=False, **RECIPE)  # the plain preset + the runs/fixed features
     setup = build_for_scenario(cfg, scenario, make_generators(0), torch.device("cpu"))
     agent, env = setup.agent, setup.env
     replay = ReplayBuffer(cfg.buffer_size, setup.obs_dim, agent.latent_dim)
