@@ -144,4 +144,4 @@ def slim_policy_file(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -
     data["decoder"] = _acting_part(data["decoder"], TRAINING_ONLY)
     if "critic" in data:
         data["critic"] = _acting_part(data["critic"], CRITIC_TRAINING_ONLY)
-    save_checkpoint(dst, POLICY_KIND, {k: v for k, v in data.items() if k not in ("format", "kind")})
+    save_checkpoint(dst, POLICY_KIND, data)

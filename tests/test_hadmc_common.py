@@ -91,6 +91,11 @@ def test_checkpoint_round_trip_and_clear_errors(tmp_path) -> None:
     assert not list(tmp_path.glob(".*tmp*")), "the temporary file must be renamed away"
     with pytest.raises(CheckpointError, match="expected one of"):
         load_checkpoint(path, ("other-kind",))
+    # a loaded checkpoint saved back under another kind carries the new tag, not the old one
+    again = save_checkpoint(tmp_path / "again.pt", "other-kind", data)
+    assert load_checkpoint(again, ("other-kind",))["n"] == 7
+    with pytest.raises(CheckpointError, match="expected one of"):
+        load_checkpoint(again, ("test-kind",))
     with pytest.raises(CheckpointError, match="does not exist"):
         load_checkpoint(tmp_path / "missing.pt", ("test-kind",))
     corrupt = tmp_path / "corrupt.pt"

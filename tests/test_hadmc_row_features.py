@@ -162,8 +162,8 @@ def test_the_policy_file_keeps_q1_only_and_an_older_file_with_q2_slims_to_the_sa
     data = load_checkpoint(tmp_path / "p.pt", (POLICY_KIND,))
     assert data["critic"] and not any(k.startswith("q2.") for k in data["critic"])
     assert set(data["critic"]) == {k for k in critic.state_dict() if not k.startswith("q2.")}
-    # a file written before (with Q2) acts the same, and slims to the same size and acts
-    old = {k: v for k, v in data.items() if k not in ("format", "kind")}
+    # a file written before (with Q2) acts the same, and slims to a smaller file that acts the same
+    old = dict(data)
     old["critic"] = {k: v.clone() for k, v in critic.state_dict().items()}
     save_checkpoint(tmp_path / "old.pt", POLICY_KIND, old)
     slim_policy_file(tmp_path / "old.pt", tmp_path / "slim.pt")

@@ -24,12 +24,13 @@ def save_checkpoint(path: str | os.PathLike[str], kind: str, payload: dict[str, 
     """Write ``payload`` tagged as ``kind``: to a temporary file, fsync, then ``os.replace``.
 
     A kill at any moment leaves either the previous checkpoint or the new one, never half a file.
+    The tags win over any ``format``/``kind`` in ``payload``, so a loaded checkpoint can be saved back.
     """
     path = pathlib.Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
     with open(tmp, "wb") as f:
-        torch.save({"format": CHECKPOINT_FORMAT, "kind": kind, **payload}, f)
+        torch.save({**payload, "format": CHECKPOINT_FORMAT, "kind": kind}, f)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
