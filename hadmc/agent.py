@@ -21,6 +21,7 @@ from drone_charger_marl.joint import JointEnv
 from hadmc.canonical import env_rows
 from hadmc.config import HaDMCConfig
 from hadmc.decoder import ActionDecoder, forbid_idle_rendezvous, nearest_action
+from hadmc.feature_replay import FeatureReplayBuffer
 from hadmc.features import DecisionFeatures
 from hadmc.networks import FeatureTwinCritic, LatentActor, RowFeatureTwinCritic
 from hadmc.shield import Shield, Visits
@@ -215,8 +216,11 @@ def critic_choice(
     candidates = torch.as_tensor(
         np.concatenate([codes[allowed], x], axis=1), dtype=torch.float32, device=device
     )
-    states = torch.as_tensor(np.repeat(obs[None], len(allowed), axis=0), dtype=torch.float32, device=device)
-    best = int(allowed[int(critic.q1_value(states, candidates).argmax().cpu())])
+    state = torch.as_tensor(obs[None], dtype=torch.float32, device=device)
+    features = getattr(critic, "features", None)
+    if features is not None:  # once for the state, not once per candidate row (the same bits)
+        state = features(state)
+    best = int(allowed[int(critic.q1_value(state.expand(len(allowed), -1), candidates).argmax().cpu())])
     return np.concatenate([codes[best], latent[cfg.kappa1 :]]).astype(np.float32)
 
 
@@ -263,8 +267,17 @@ class HaDMCAgent:
         self.labeller: Callable[[], tuple[int, float] | None] | None = None
         """``cfg.demo_labels``: the demonstrator's joint action in the training env's current state
         (set by the trainer), or None."""
+        self.obs_dim = obs_dim
         self.labels = ReplayBuffer(cfg.buffer_size, obs_dim, self.latent_dim) if cfg.demo_labels else None
         """The explored states with the demonstrator's latent action (only obs and action are used)."""
+
+    def new_replay(self, capacity: int) -> ReplayBuffer:
+        """A replay for this agent's transitions: with ``decision_features`` one that stores each
+        state's features once (``hadmc.feature_replay``), so that updates need not compute them."""
+        features = getattr(self.td3.critic, "features", None)
+        if features is None:
+            return ReplayBuffer(capacity, self.obs_dim, self.latent_dim)
+        return FeatureReplayBuffer(capacity, self.obs_dim, self.latent_dim, features)
 
     def latent_of(self, a_dis: int, time: float) -> np.ndarray:
         """A latent [z, x] that decodes to the joint action (a_dis, time) (``ActionDecoder.latent_of``)."""
@@ -346,14 +359,23 @@ class HaDMCAgent:
 
     def update(self, replay: ReplayBuffer) -> dict[str, float]:
         """One TD3 step on a replay batch (and, with demonstrations, a batch of them beside it)."""
-        batch = replay.sample(self.cfg.batch_size, self.gens.numpy, self.device)
+        batch = self._as_features(replay.sample(self.cfg.batch_size, self.gens.numpy, self.device))
         if self.demonstrations is None:
             return self.td3.update(batch)
         demo = self.demonstrations.sample(self.cfg.demo_batch_size, self.gens.numpy, self.device)
+        demo = self._as_features(demo)
         clone = None
         if self.labels is not None and len(self.labels) > 0:
             clone = self.labels.sample(self.cfg.demo_batch_size, self.gens.numpy, self.device)
         return self.td3.update(batch, demo, clone)
+
+    def _as_features(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
+        """A batch from any replay with its states as features (as ``new_replay``'s serve them),
+        so that batches of both kinds concatenate."""
+        features = getattr(self.td3.critic, "features", None)
+        if features is None or batch["obs"].shape[1] == features.out_dim:
+            return batch
+        return {**batch, "obs": features(batch["obs"]), "next_obs": features(batch["next_obs"])}
 
     def state_dict(self) -> dict[str, Any]:
         return {"td3": self.td3.state_dict(), "decoder": self.decoder.state_dict()}

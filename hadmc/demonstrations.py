@@ -60,8 +60,7 @@ def collect_demonstrations(
     if name not in DEMONSTRATORS:
         raise ConfigError(f"demonstrations ({name!r}) must be one of {sorted(DEMONSTRATORS)}.")
     choose = DEMONSTRATORS[name]
-    obs_dim = int(env.observation_space.shape[0])
-    buffer = ReplayBuffer(demonstration_capacity(deployments), obs_dim, agent.latent_dim)
+    buffer = agent.new_replay(demonstration_capacity(deployments))
     writer = NStepWriter(buffer, loop_cfg.n_step, loop_cfg.gamma)
     objectives, successes, agree, stages = [], [], 0, 0
     for d in deployments:

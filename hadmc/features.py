@@ -24,12 +24,14 @@ shield's rules use next to the raw observation (which is kept, so nothing is los
   (``experiments/clone_grd_ed.py`` measured how rarely a cloned actor gets that target right).
 
 A learner option (``HaDMCConfig.decision_features``), not the paper's; parameter-free, batched in
-torch, so actor and critic compute it inside their forward pass and the replay buffer keeps raw
-observations.
+torch, so actor and critic compute it inside their forward pass. A network also takes states
+already turned into features (rows of width ``out_dim``) as they are: the training replay
+(``hadmc.feature_replay``) computes each stored state's features once and serves those.
 """
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from torch import nn
 
@@ -77,11 +79,19 @@ class DecisionFeatures(nn.Module):
         observation passed on and in every per-point feature."""
         self.canonical_key = canonical_key
         """``canonical_key``: which rank order (``hadmc.config.CANONICAL_KEYS``)."""
+        self.obs_dim = obs_dim
         self.out_dim = obs_dim + feature_size(m, lookahead)
         self.poi0 = DRONE_SIZE + CHARGER_SIZE
         self.cp0 = self.poi0 + POI_SIZE * self.n
 
     def forward(self, obs: torch.Tensor) -> torch.Tensor:
+        if obs.shape[-1] == self.out_dim:  # already features (``hadmc.feature_replay``'s batches)
+            return obs
+        if obs.shape[-1] != self.obs_dim:
+            raise ValueError(
+                f"obs has {obs.shape[-1]} columns; DecisionFeatures takes states ({self.obs_dim}) "
+                f"or their features ({self.out_dim})."
+            )
         # one TD3 update feeds the same two batches (obs, next_obs) to up to five networks, each with
         # its own copy of this module: compute each batch once (the cache holds the inputs, so their
         # ids stay unique; ``_version`` changes if a batch is written in place)
@@ -104,6 +114,11 @@ class DecisionFeatures(nn.Module):
         _CACHE.append((key, obs, out))
         del _CACHE[:-2]
         return out
+
+    @torch.no_grad()
+    def of_states(self, obs: np.ndarray) -> np.ndarray:
+        """States (B, obs_dim) as numpy -> their features (B, out_dim), computed now (no cache)."""
+        return self._compute(torch.as_tensor(obs, dtype=torch.float32)).numpy()
 
     def _compute(self, obs: torch.Tensor) -> torch.Tensor:
         n, m, a, cap = self.n, self.m, self.area, self.capacity

@@ -79,7 +79,7 @@ def train_hadmc(
     (out / "config.json").write_text(
         json.dumps({"scenario": scenario, "seed": seed, "config": cfg.to_dict()}, indent=2)
     )
-    replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
+    replay = agent.new_replay(cfg.buffer_size)
     loop_cfg = LoopConfig(
         total_steps=cfg.total_steps,
         learning_starts=cfg.batch_size,
@@ -144,7 +144,7 @@ def train_hadmc(
         agent.load_state_dict(saved["agent"])
         replay.load_state_dict(saved["replay"])
         if cfg.demonstrations:
-            demos = ReplayBuffer(demonstration_capacity(train_deps), obs_dim, agent.latent_dim)
+            demos = agent.new_replay(demonstration_capacity(train_deps))
             demos.load_state_dict(saved["demonstrations"])
         if agent.labels is not None:
             agent.labels.load_state_dict(saved["labels"])

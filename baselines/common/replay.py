@@ -55,7 +55,12 @@ class ReplayBuffer:
         if self.size == 0:
             raise ConfigError("cannot sample from an empty replay buffer.")
         idx = rng.integers(0, self.size, size=batch_size)
-        return {name: torch.from_numpy(getattr(self, name)[idx]).to(device) for name in FIELDS}
+        return {name: torch.from_numpy(array[idx]).to(device) for name, array in self.sampled().items()}
+
+    def sampled(self) -> dict[str, np.ndarray]:
+        """The arrays ``sample`` reads, by field: the stored ones (a subclass may serve a field
+        through another array, as ``hadmc.feature_replay`` serves states as their features)."""
+        return {name: getattr(self, name) for name in FIELDS}
 
     def state_dict(self) -> dict[str, Any]:
         """The filled part only, as tensors (loads with ``weights_only=True``)."""
