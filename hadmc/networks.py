@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import torch
 from torch import nn
 
-from baselines.common.networks import TwinCritic, mlp
+from baselines.common.networks import TwinCritic, linear, mlp
 from hadmc.features import DecisionFeatures
 
 
@@ -29,8 +29,8 @@ class LatentActor(nn.Module):
         self.features = features if features is not None else nn.Identity()
         in_dim = features.out_dim if features is not None else obs_dim
         self.trunk = nn.Sequential(*mlp(in_dim, hidden[-1], hidden[:-1]), nn.ReLU())
-        self.z_head = nn.Linear(hidden[-1], z_dim)
-        self.x_head = nn.Linear(hidden[-1], x_dim)
+        self.z_head = linear(hidden[-1], z_dim)
+        self.x_head = linear(hidden[-1], x_dim)
 
     def pre_tanh(self, obs: torch.Tensor) -> torch.Tensor:
         """The heads' outputs before tanh, ``[z, x]`` (what ``TD3Hyperparameters.pretanh_penalty``

@@ -16,7 +16,7 @@ from typing import Any
 import torch
 
 from baselines.common.checkpoint import load_checkpoint, save_checkpoint
-from baselines.common.device import select_device
+from baselines.common.device import select_device, set_torch_threads
 from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop
 from baselines.common.replay import ReplayBuffer
@@ -50,13 +50,16 @@ def train_hadmc(
     device: str = "auto",
     resume: bool = False,
     progress: bool = True,
+    threads: int = 1,
 ) -> TrainResult:
-    """Train one HaDMC variant on ``scenario``'s train split; resumable from ``out_dir/checkpoint.pt``."""
+    """Train one HaDMC variant on ``scenario``'s train split; resumable from ``out_dir/checkpoint.pt``.
+
+    ``threads``: torch's CPU threads (``set_torch_threads``); the run's numbers do not depend on it."""
     if scenario not in C.SCENARIO_SIZES:
         raise ConfigError(f"scenario ({scenario!r}) must be one of {list(C.SCENARIOS)}.")
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise ConfigError(f"seed ({seed!r}) must be a non-negative integer.")
-    torch.set_num_threads(1)
+    set_torch_threads(threads)
     dev = select_device(device)
     out = pathlib.Path(out_dir)
     ckpt_path = out / "checkpoint.pt"

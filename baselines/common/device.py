@@ -1,4 +1,4 @@
-"""Device selection: ``cpu``, ``cuda`` or ``auto`` (cuda when available)."""
+"""Device selection: ``cpu``, ``cuda`` or ``auto`` (cuda when available), and torch's CPU threads."""
 
 from __future__ import annotations
 
@@ -20,3 +20,12 @@ def select_device(name: str) -> torch.device:
             "device ('cuda') was asked for but torch sees no CUDA GPU; use --device cpu or auto."
         )
     return torch.device(name)
+
+
+def set_torch_threads(threads: int) -> None:
+    """Let torch use ``threads`` CPU threads: 1 when several runs share the cores (one each), the
+    machine's cores for one run alone (HaDMC's update at 40 PoIs: 19.8 ms on one thread, 10.5 ms on
+    two; docs/hadmc.md "Budgets")."""
+    if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
+        raise ConfigError(f"threads ({threads!r}) must be a positive integer.")
+    torch.set_num_threads(threads)
