@@ -75,16 +75,18 @@ def train(
     device: str = "auto",
     resume: bool = False,
     progress: bool = True,
+    threads: int = 1,
     **overrides: Any,
 ) -> pathlib.Path:
     """Train ``name`` on ``scenario`` for a leaderboard ``Budget``; the best policy's path.
 
     ``device``: ``auto`` runs on CPU (per-step acting with small MLPs is fastest there);
-    ``cuda`` is passed to SB3 and to HyAR's networks, and refused by HPPO.
+    ``cuda`` is passed to SB3 and to HyAR's networks, and refused by HPPO. ``threads``: torch's
+    CPU threads (``set_torch_threads``).
     """
-    import torch
+    from baselines.common.device import set_torch_threads
 
-    torch.set_num_threads(1)
+    set_torch_threads(threads)
     _check(name)
     if name in SB3_NAMES:
         from baselines import sb3_agents

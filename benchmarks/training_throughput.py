@@ -25,7 +25,6 @@ import torch
 def hadmc_steps_per_second(scenario: str, steps: int, hidden: tuple[int, ...], seed: int = 0) -> float:
     from baselines.common.logger import RunLogger
     from baselines.common.loop import LoopConfig, OffPolicyLoop
-    from baselines.common.replay import ReplayBuffer
     from baselines.common.seeding import make_generators
     from baselines.common.time_map import TimeMap
     from drone_charger_marl.joint import JointEnv
@@ -39,7 +38,7 @@ def hadmc_steps_per_second(scenario: str, steps: int, hidden: tuple[int, ...], s
     obs_dim = int(env.observation_space.shape[0])
     gens = make_generators(seed)
     agent = HaDMCAgent(cfg, obs_dim, TimeMap.from_params(env.m, deps[0].params), gens, torch.device("cpu"))
-    replay = ReplayBuffer(cfg.buffer_size, obs_dim, agent.latent_dim)
+    replay = agent.new_replay(cfg.buffer_size)
     never = 10 * steps
     loop_cfg = LoopConfig(
         total_steps=steps, learning_starts=cfg.batch_size, eval_every=never, checkpoint_every=never

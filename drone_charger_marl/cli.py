@@ -181,6 +181,13 @@ def add_train(p: argparse.ArgumentParser) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, help="run directory (checkpoints, logs, policy)")
     p.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda")
+    p.add_argument(
+        "--threads",
+        type=int,
+        default=1,
+        help="torch CPU threads: 1 for runs side by side, the machine's cores for one run alone "
+        "(a HaDMC run's numbers do not depend on it)",
+    )
     p.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument(
@@ -230,6 +237,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         device=args.device,
         resume=args.resume,
         progress=not args.no_progress,
+        threads=args.threads,
         **overrides,
     )
     print(f"{comp.name} {args.scenario} seed {args.seed}: wrote {path}")

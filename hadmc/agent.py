@@ -216,10 +216,10 @@ def critic_choice(
     candidates = torch.as_tensor(
         np.concatenate([codes[allowed], x], axis=1), dtype=torch.float32, device=device
     )
-    state = torch.as_tensor(obs[None], dtype=torch.float32, device=device)
     features = getattr(critic, "features", None)
     if features is not None:  # once for the state, not once per candidate row (the same bits)
-        state = features(state)
+        obs = features.of_state(obs)
+    state = torch.as_tensor(obs[None], dtype=torch.float32, device=device)
     best = int(allowed[int(critic.q1_value(state.expand(len(allowed), -1), candidates).argmax().cpu())])
     return np.concatenate([codes[best], latent[cfg.kappa1 :]]).astype(np.float32)
 
@@ -285,7 +285,9 @@ class HaDMCAgent:
 
     @torch.no_grad()
     def latent(self, obs: np.ndarray) -> np.ndarray:
-        return self.td3.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].cpu().numpy()
+        features = self.td3.actor.features
+        state = features.of_state(obs) if isinstance(features, DecisionFeatures) else obs
+        return self.td3.actor(torch.as_tensor(state, device=self.device).unsqueeze(0))[0].cpu().numpy()
 
     def to_env_action(
         self,

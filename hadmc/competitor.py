@@ -57,6 +57,7 @@ def train(
     device: str = "auto",
     resume: bool = False,
     progress: bool = True,
+    threads: int = 1,
     **overrides: Any,
 ) -> pathlib.Path:
     """Train ``variant`` on ``scenario`` for a leaderboard ``Budget``; the best policy's path."""
@@ -64,7 +65,7 @@ def train(
 
     cfg = budget_config(budget.name, budget.env_steps, _check_variant(variant), **overrides)
     return train_hadmc(
-        scenario, cfg, seed, out_dir, device=device, resume=resume, progress=progress
+        scenario, cfg, seed, out_dir, device=device, resume=resume, progress=progress, threads=threads
     ).policy_path
 
 

@@ -33,22 +33,15 @@ class FeatureReplayBuffer(ReplayBuffer):
         self.features = features
         self.obs_features = np.zeros((capacity, features.out_dim), dtype=np.float32)
         self.next_obs_features = np.zeros((capacity, features.out_dim), dtype=np.float32)
-        self._last: tuple[np.ndarray, np.ndarray] | None = None
-        """(next_obs, its features) of the last transition stored: the next one's obs, mid-episode."""
 
     def add(
         self, obs: np.ndarray, action: np.ndarray, reward: float, next_obs: np.ndarray, done: bool | float
     ) -> None:
         i = self.pos
         super().add(obs, action, reward, next_obs, done)
-        self.obs_features[i] = self._features_of(self.obs[i])
-        self.next_obs_features[i] = self._features_of(self.next_obs[i])
-        self._last = (self.next_obs[i].copy(), self.next_obs_features[i].copy())
-
-    def _features_of(self, state: np.ndarray) -> np.ndarray:
-        if self._last is not None and np.array_equal(state, self._last[0]):
-            return self._last[1]
-        return self.features.of_states(state[None])[0]
+        # mid-episode, obs is the last transition's next_obs, and the agent has just acted on it
+        self.obs_features[i] = self.features.of_state(self.obs[i])
+        self.next_obs_features[i] = self.features.of_state(self.next_obs[i])
 
     def sampled(self) -> dict[str, np.ndarray]:
         return {**super().sampled(), "obs": self.obs_features, "next_obs": self.next_obs_features}
@@ -59,4 +52,3 @@ class FeatureReplayBuffer(ReplayBuffer):
             rows = slice(start, min(start + _LOAD_CHUNK, self.size))
             self.obs_features[rows] = self.features.of_states(self.obs[rows])
             self.next_obs_features[rows] = self.features.of_states(self.next_obs[rows])
-        self._last = None

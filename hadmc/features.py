@@ -31,6 +31,8 @@ already turned into features (rows of width ``out_dim``) as they are: the traini
 
 from __future__ import annotations
 
+from collections import OrderedDict
+
 import numpy as np
 import torch
 from torch import nn
@@ -41,6 +43,11 @@ from hadmc.canonical import permute_obs
 
 _CACHE: list[tuple[tuple, torch.Tensor, torch.Tensor]] = []
 """The last two (key, input, output) of any DecisionFeatures (see ``forward``)."""
+
+_STATES: OrderedDict[tuple, np.ndarray] = OrderedDict()
+"""The last few single states' features (``of_state``): acting on a state, storing it as the last
+transition's next state and storing it as the next transition's state compute them once."""
+_STATES_KEPT = 4
 
 
 def feature_size(m: int, lookahead: bool = False) -> int:
@@ -95,9 +102,18 @@ class DecisionFeatures(nn.Module):
         # one TD3 update feeds the same two batches (obs, next_obs) to up to five networks, each with
         # its own copy of this module: compute each batch once (the cache holds the inputs, so their
         # ids stay unique; ``_version`` changes if a batch is written in place)
-        key = (
-            id(obs),
-            obs._version,
+        key = (id(obs), obs._version, *self._settings())
+        for entry_key, _, out in _CACHE:
+            if entry_key == key:
+                return out
+        out = self._compute(obs)
+        _CACHE.append((key, obs, out))
+        del _CACHE[:-2]
+        return out
+
+    def _settings(self) -> tuple:
+        """What the features depend on besides the state."""
+        return (
             self.n,
             self.m,
             self.area,
@@ -107,18 +123,22 @@ class DecisionFeatures(nn.Module):
             self.canonical,
             self.canonical_key,
         )
-        for entry_key, _, out in _CACHE:
-            if entry_key == key:
-                return out
-        out = self._compute(obs)
-        _CACHE.append((key, obs, out))
-        del _CACHE[:-2]
-        return out
 
     @torch.no_grad()
     def of_states(self, obs: np.ndarray) -> np.ndarray:
         """States (B, obs_dim) as numpy -> their features (B, out_dim), computed now (no cache)."""
         return self._compute(torch.as_tensor(obs, dtype=torch.float32)).numpy()
+
+    def of_state(self, obs: np.ndarray) -> np.ndarray:
+        """One state (obs_dim,) -> its features (out_dim,), from the last few states' if there."""
+        state = np.asarray(obs, dtype=np.float32)
+        key = (state.tobytes(), *self._settings())
+        out = _STATES.get(key)
+        if out is None:
+            out = _STATES[key] = self.of_states(state[None])[0]
+            while len(_STATES) > _STATES_KEPT:
+                _STATES.popitem(last=False)
+        return out.copy()
 
     def _compute(self, obs: torch.Tensor) -> torch.Tensor:
         n, m, a, cap = self.n, self.m, self.area, self.capacity

@@ -24,8 +24,7 @@ def select_device(name: str) -> torch.device:
 
 def set_torch_threads(threads: int) -> None:
     """Let torch use ``threads`` CPU threads: 1 when several runs share the cores (one each), the
-    machine's cores for one run alone (HaDMC's update at 40 PoIs: 19.8 ms on one thread, 10.5 ms on
-    two; docs/hadmc.md "Budgets")."""
+    machine's cores for one run alone (``benchmarks/update_threads.py`` times HaDMC's update)."""
     if isinstance(threads, bool) or not isinstance(threads, int) or threads < 1:
         raise ConfigError(f"threads ({threads!r}) must be a positive integer.")
     torch.set_num_threads(threads)

@@ -26,13 +26,15 @@ class _OneThreadWeightGrad(torch.autograd.Function):
     def backward(ctx: Any, grad: torch.Tensor) -> tuple[torch.Tensor | None, ...]:
         x, weight = ctx.saved_tensors
         grad_x = grad.mm(weight) if ctx.needs_input_grad[0] else None
-        threads = torch.get_num_threads()
-        torch.set_num_threads(1)
-        try:
-            grad_weight = grad.t().mm(x)
-        finally:
-            torch.set_num_threads(threads)
-        return grad_x, grad_weight, grad.sum(0)
+        grad_weight = None
+        if ctx.needs_input_grad[1]:
+            threads = torch.get_num_threads()
+            torch.set_num_threads(1)
+            try:
+                grad_weight = grad.t().mm(x)
+            finally:
+                torch.set_num_threads(threads)
+        return grad_x, grad_weight, grad.sum(0) if ctx.needs_input_grad[2] else None
 
 
 class NarrowLinear(nn.Linear):

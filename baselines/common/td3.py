@@ -14,8 +14,10 @@ actions, lambda = bc_alpha / mean |Q|.
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import dataclasses
+from collections.abc import Iterator
 from typing import Any
 
 import torch
@@ -132,27 +134,10 @@ class TD3:
         self.critic_updates += 1
         out = {"losses/critic": critic_loss.item(), "losses/q1_mean": q1.mean().item()}
         if self.critic_updates % self.hp.policy_delay == 0:
-            if self.hp.pretanh_penalty > 0:
-                pre = self.actor.pre_tanh(obs)
-                pi, penalty = torch.tanh(pre), self.hp.pretanh_penalty * pre.pow(2).mean()
-            else:
-                pi, penalty = self.actor(obs), 0.0
-            q = self.critic.q1_value(obs, pi)
-            if demo is None:
-                actor_loss = -q.mean()
-            else:
-                n_demo = demo["obs"].shape[0]
-                cloned, wanted = pi[-n_demo:], action[-n_demo:]
-                if clone is not None:
-                    cloned = torch.cat([cloned, self.actor(clone["obs"])])
-                    wanted = torch.cat([wanted, clone["action"]])
-                bc = F.mse_loss(cloned, wanted)
-                lam = self.hp.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
-                actor_loss = -lam * q.mean() + bc
-                self.last_bc_loss = bc.item()
-            actor_loss = actor_loss + penalty
-            self.actor_opt.zero_grad(set_to_none=True)
-            actor_loss.backward()
+            with frozen(self.critic):  # the actor's loss moves the actor only: no critic gradients
+                actor_loss = self._actor_loss(obs, action, demo, clone)
+                self.actor_opt.zero_grad(set_to_none=True)
+                actor_loss.backward()
             self.actor_opt.step()
             self.last_actor_loss = actor_loss.item()
             soft_update(self.actor_target, self.actor, self.hp.tau)
@@ -161,6 +146,32 @@ class TD3:
         if demo is not None:
             out["losses/behaviour_cloning"] = self.last_bc_loss
         return out
+
+    def _actor_loss(
+        self,
+        obs: torch.Tensor,
+        action: torch.Tensor,
+        demo: dict[str, torch.Tensor] | None,
+        clone: dict[str, torch.Tensor] | None,
+    ) -> torch.Tensor:
+        """-Q1(s, pi(s)), or TD3+BC's loss with demonstrations, plus any pre-tanh penalty."""
+        if self.hp.pretanh_penalty > 0:
+            pre = self.actor.pre_tanh(obs)
+            pi, penalty = torch.tanh(pre), self.hp.pretanh_penalty * pre.pow(2).mean()
+        else:
+            pi, penalty = self.actor(obs), 0.0
+        q = self.critic.q1_value(obs, pi)
+        if demo is None:
+            return -q.mean() + penalty
+        n_demo = demo["obs"].shape[0]
+        cloned, wanted = pi[-n_demo:], action[-n_demo:]
+        if clone is not None:
+            cloned = torch.cat([cloned, self.actor(clone["obs"])])
+            wanted = torch.cat([wanted, clone["action"]])
+        bc = F.mse_loss(cloned, wanted)
+        lam = self.hp.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
+        self.last_bc_loss = bc.item()
+        return -lam * q.mean() + bc + penalty
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -185,6 +196,19 @@ class TD3:
         self.critic_updates = int(state["critic_updates"])
         self.last_actor_loss = float(state["last_actor_loss"])
         self.last_bc_loss = float(state.get("last_bc_loss", float("nan")))  # absent before demonstrations
+
+
+@contextlib.contextmanager
+def frozen(module: nn.Module) -> Iterator[None]:
+    """``module``'s trainable parameters without gradients inside the block (restored after)."""
+    params = [p for p in module.parameters() if p.requires_grad]
+    for p in params:
+        p.requires_grad_(False)
+    try:
+        yield
+    finally:
+        for p in params:
+            p.requires_grad_(True)
 
 
 @torch.no_grad()
