@@ -47,7 +47,7 @@ BUDGETS: dict[str, Budget] = {
         "cpu",
         40_000,
         "one scenario in <= 10 min on a 2-core CPU (HaDMC's plain cpu preset, SR4: 9.7 min measured; "
-        "HaDMC's cpu recipe: 12-28 min two runs at a time, docs/hadmc.md)",
+        "HaDMC's cpu recipe alone with --threads 2: SA1 9.95 min, SA4 13.3 min; docs/hadmc.md)",
     ),
     "paper": Budget("paper", 8_000_000, "the paper's training length (8e6 env steps)"),
 }

@@ -261,3 +261,24 @@ def test_td3_hyperparameters_validated(field: str, value: float) -> None:
     kwargs[field] = value
     with pytest.raises(ConfigError, match=field):
         TD3Hyperparameters(**kwargs)
+
+
+def test_td3_actor_step_computes_no_critic_gradients_and_leaves_the_critic_trainable() -> None:
+    td3 = _td3(policy_delay=1)
+    seen: list[bool] = []
+    critic_q1 = td3.critic.q1_value
+
+    def q1_value(obs: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+        seen.append(any(p.requires_grad for p in td3.critic.parameters()))
+        return critic_q1(obs, action)
+
+    td3.critic.q1_value = q1_value  # type: ignore[method-assign]
+    td3.update(_batch())
+    assert seen == [False]  # frozen while the actor's loss is built and backpropagated
+    assert all(p.requires_grad for p in td3.critic.parameters())
+    no_actor_step = _td3(policy_delay=2)
+    no_actor_step.update(_batch())
+    # the critic's gradients are its own step's: the actor step added none
+    pairs = zip(td3.critic.parameters(), no_actor_step.critic.parameters(), strict=True)
+    assert all(torch.equal(a.grad, b.grad) for a, b in pairs)
+    assert all(p.grad is not None for p in td3.actor.parameters())

@@ -8,12 +8,14 @@ weights of an uninterrupted run (checkpoints fall between episodes and hold ever
 from __future__ import annotations
 
 import csv
+import json
 import os
 import signal
 import subprocess
 import sys
 import time
 
+import pytest
 import torch
 
 from baselines.common.checkpoint import load_checkpoint
@@ -51,10 +53,16 @@ def _checkpoint_step(path) -> int:  # noqa: ANN001
     return int(load_checkpoint(path, (RUN_KIND,))["loop"]["counters"]["steps"])
 
 
-def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path) -> None:
+FEATURES = {"decision_features": True, "lookahead_features": True, "canonical_order": True}
+"""Options under which the run's replay is a FeatureReplayBuffer (features recomputed on resume)."""
+
+
+@pytest.mark.parametrize("options", [{}, FEATURES], ids=["plain-replay", "feature-replay"])
+def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, options) -> None:  # noqa: ANN001
     out = tmp_path / "run"
     ckpt = out / "checkpoint.pt"
-    proc = subprocess.Popen(_train_cmd(str(out)), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    sets = [arg for k, v in options.items() for arg in ("--set", f"{k}={json.dumps(v)}")]
+    proc = subprocess.Popen(_train_cmd(str(out), *sets), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 90
         while not (ckpt.exists() and _checkpoint_step(ckpt) > 0):
@@ -76,7 +84,9 @@ def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path) -> N
     total = get_budget("smoke").env_steps
     assert 0 < killed_at < total, "the kill must land mid-run"
 
-    done = subprocess.run(_train_cmd(str(out), "--resume"), capture_output=True, text=True, timeout=120)
+    done = subprocess.run(
+        _train_cmd(str(out), "--resume", *sets), capture_output=True, text=True, timeout=120
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert _checkpoint_step(ckpt) == total
     rows = list(csv.reader(open(out / "metrics.csv")))[1:]
@@ -85,7 +95,7 @@ def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path) -> N
     assert steps[-1] == total or steps[-1] > killed_at
 
     reference = train_hadmc(
-        "SA1", budget_config("smoke", total), 0, tmp_path / "ref", device="cpu", progress=False
+        "SA1", budget_config("smoke", total, **options), 0, tmp_path / "ref", device="cpu", progress=False
     )
     ours = HaDMCPolicy(out / "policy_last.pt").actor.state_dict()
     theirs = HaDMCPolicy(reference.policy_path.with_name("policy_last.pt")).actor.state_dict()
