@@ -283,7 +283,7 @@ class HaDMCAgent:
         """A latent [z, x] that decodes to the joint action (a_dis, time) (``ActionDecoder.latent_of``)."""
         return self.decoder.latent_of(a_dis, self.ranges.to_unit(a_dis, time))
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def latent(self, obs: np.ndarray) -> np.ndarray:
         features = self.td3.actor.features
         state = features.of_state(obs) if isinstance(features, DecisionFeatures) else obs

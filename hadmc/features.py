@@ -124,7 +124,7 @@ class DecisionFeatures(nn.Module):
             self.canonical_key,
         )
 
-    @torch.no_grad()
+    @torch.inference_mode()
     def of_states(self, obs: np.ndarray) -> np.ndarray:
         """States (B, obs_dim) as numpy -> their features (B, out_dim), computed now (no cache)."""
         return self._compute(torch.as_tensor(obs, dtype=torch.float32)).numpy()
