@@ -30,7 +30,7 @@ def measure(scenario: str, budget: str, updates: int, repeats: int) -> dict[str,
     update, features per transition the feature replay stores."""
     from baselines.common.replay import ReplayBuffer
     from baselines.common.seeding import make_generators
-    from hadmc.agent import build_for_scenario
+    from hadmc.agent import build_for_scenario, exploring_transitions
     from hadmc.config import budget_config
 
     cfg = budget_config(budget, 40_000)
@@ -39,15 +39,7 @@ def measure(scenario: str, budget: str, updates: int, repeats: int) -> dict[str,
     features = getattr(agent.td3.critic, "features", None)
     if features is None:
         raise SystemExit(f"budget {budget!r}'s HaDMC config has no decision_features; nothing to time.")
-    transitions = []
-    obs, info = env.reset(seed=0)
-    for _ in range(2_000):
-        env_action, stored = agent.explore(obs, info["action_mask"])
-        next_obs, reward, term, trunc, info = env.step(env_action)
-        transitions.append((obs, stored, float(reward), next_obs, float(term)))
-        obs = next_obs
-        if term or trunc:
-            obs, info = env.reset()
+    transitions = exploring_transitions(agent, env, 2_000)
     plain = ReplayBuffer(cfg.buffer_size, setup.obs_dim, agent.latent_dim)
     for t in transitions:
         plain.add(*t)

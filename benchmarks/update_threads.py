@@ -28,7 +28,7 @@ import torch
 def main() -> None:
     from baselines.common.device import set_torch_threads
     from baselines.common.seeding import make_generators
-    from hadmc.agent import build_for_scenario
+    from hadmc.agent import build_for_scenario, exploring_transitions
     from hadmc.config import budget_config
 
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -43,14 +43,8 @@ def main() -> None:
     setup = build_for_scenario(cfg, args.scenario, make_generators(0), torch.device("cpu"))
     agent, env = setup.agent, setup.env
     replay = agent.new_replay(cfg.buffer_size)
-    obs, info = env.reset(seed=0)
-    for _ in range(2_000):
-        env_action, stored = agent.explore(obs, info["action_mask"])
-        next_obs, reward, term, trunc, info = env.step(env_action)
-        replay.add(obs, stored, float(reward), next_obs, float(term))
-        obs = next_obs
-        if term or trunc:
-            obs, info = env.reset()
+    for transition in exploring_transitions(agent, env, 2_000):
+        replay.add(*transition)
     start = copy.deepcopy((agent.td3.state_dict(), agent.gens.state_dict()))
 
     def run(threads: int) -> tuple[float, dict]:

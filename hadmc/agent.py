@@ -414,3 +414,19 @@ def build_for_scenario(
     shield = Shield.from_params(env.m, train[0].params)
     agent = HaDMCAgent(cfg, obs_dim, ranges, gens, device, shield)
     return ScenarioSetup(agent, env, train, held_out, ranges, shield, obs_dim)
+
+
+def exploring_transitions(agent: HaDMCAgent, env: JointEnv, steps: int, seed: int = 0) -> list[tuple]:
+    """``steps`` transitions (obs, stored latent, env reward, next_obs, terminated) of ``agent``
+    exploring ``env`` without learning, from ``env.reset(seed=seed)``: what benchmarks and tests
+    fill a replay with."""
+    out = []
+    obs, info = env.reset(seed=seed)
+    for _ in range(steps):
+        env_action, stored = agent.explore(obs, info["action_mask"])
+        next_obs, reward, term, trunc, info = env.step(env_action)
+        out.append((obs, stored, float(reward), next_obs, float(term)))
+        obs = next_obs
+        if term or trunc:
+            obs, info = env.reset()
+    return out

@@ -16,7 +16,7 @@ from baselines.common.networks import NarrowLinear, linear
 from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import make_generators
 from drone_charger_marl.errors import ConfigError
-from hadmc.agent import build_for_scenario
+from hadmc.agent import build_for_scenario, exploring_transitions
 from hadmc.config import CPU_RECIPE, budget_config
 from hadmc.feature_replay import FeatureReplayBuffer
 from hadmc.features import DecisionFeatures
@@ -35,17 +35,7 @@ def _explored(scenario: str, steps: int, **options):  # noqa: ANN202
     """An agent with ``options`` and ``steps`` of its exploring transitions, as (agent, transitions)."""
     cfg = budget_config("smoke", 1_000, **options)
     setup = build_for_scenario(cfg, scenario, make_generators(0), torch.device("cpu"))
-    agent, env = setup.agent, setup.env
-    obs, info = env.reset(seed=0)
-    out = []
-    for _ in range(steps):
-        env_action, stored = agent.explore(obs, info["action_mask"])
-        next_obs, reward, term, trunc, info = env.step(env_action)
-        out.append((obs, stored, float(reward), next_obs, float(term)))
-        obs = next_obs
-        if term or trunc:
-            obs, info = env.reset()
-    return agent, out
+    return setup.agent, exploring_transitions(setup.agent, setup.env, steps)
 
 
 def _filled(buffer: ReplayBuffer, transitions) -> ReplayBuffer:  # noqa: ANN001
