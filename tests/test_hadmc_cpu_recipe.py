@@ -52,3 +52,23 @@ def test_every_shipped_checkpoint_was_trained_by_its_variants_cpu_config(variant
         data = load_checkpoint(reference_checkpoint(variant, scenario), (POLICY_KIND,))
         assert data["scenario"] == scenario
         assert HaDMCConfig.from_dict(data["config"]) == expected, scenario
+
+
+@pytest.mark.slow
+def test_training_at_the_cpu_budget_reproduces_the_shipped_sa1_checkpoint_bit_for_bit(tmp_path):
+    """The shipped checkpoint is what the command trains: ``dcmarl train HaDMC --scenario SA1
+    --budget cpu --seed 0 --threads 2`` (about 10 min on a 2-core machine) gives its weights."""
+    import torch
+
+    from hadmc.trainer import train_hadmc
+
+    try:
+        result = train_hadmc(
+            "SA1", budget_config("cpu", CPU_STEPS), 0, tmp_path, device="cpu", progress=False, threads=2
+        )
+    finally:
+        torch.set_num_threads(1)  # what the rest of the suite runs on
+    ours = load_checkpoint(result.policy_path, (POLICY_KIND,))
+    shipped = load_checkpoint(reference_checkpoint("full", "SA1"), (POLICY_KIND,))
+    for part in ("actor", "decoder", "critic"):  # the shipped critic holds Q1 only
+        assert all(torch.equal(ours[part][k], shipped[part][k]) for k in shipped[part]), part
