@@ -249,6 +249,9 @@ class HaDMCAgent:
         self.decoder = build_decoder(cfg, obs_dim, ranges.m, gens.torch).to(device)
         actor = build_actor(cfg, obs_dim, gens.torch, shield)
         critic = build_critic(cfg, obs_dim, gens.torch, shield, self.decoder.codes_np())
+        self.features: DecisionFeatures | None = getattr(critic, "features", None)
+        """The decision features every network reads (the critic's; the actor's compute the same),
+        or None without ``decision_features``."""
         hp = TD3Hyperparameters(
             actor_lr=cfg.actor_lr or cfg.lr,
             critic_lr=cfg.lr,
@@ -274,10 +277,9 @@ class HaDMCAgent:
     def new_replay(self, capacity: int) -> ReplayBuffer:
         """A replay for this agent's transitions: with ``decision_features`` one that stores each
         state's features once (``hadmc.feature_replay``), so that updates need not compute them."""
-        features = getattr(self.td3.critic, "features", None)
-        if features is None:
+        if self.features is None:
             return ReplayBuffer(capacity, self.obs_dim, self.latent_dim)
-        return FeatureReplayBuffer(capacity, self.obs_dim, self.latent_dim, features)
+        return FeatureReplayBuffer(capacity, self.obs_dim, self.latent_dim, self.features)
 
     def latent_of(self, a_dis: int, time: float) -> np.ndarray:
         """A latent [z, x] that decodes to the joint action (a_dis, time) (``ActionDecoder.latent_of``)."""
@@ -285,8 +287,7 @@ class HaDMCAgent:
 
     @torch.inference_mode()
     def latent(self, obs: np.ndarray) -> np.ndarray:
-        features = self.td3.actor.features
-        state = features.of_state(obs) if isinstance(features, DecisionFeatures) else obs
+        state = obs if self.features is None else self.features.of_state(obs)
         return self.td3.actor(torch.as_tensor(state, device=self.device).unsqueeze(0))[0].cpu().numpy()
 
     def to_env_action(
@@ -374,7 +375,7 @@ class HaDMCAgent:
     def _as_features(self, batch: dict[str, torch.Tensor]) -> dict[str, torch.Tensor]:
         """A batch from any replay with its states as features (as ``new_replay``'s serve them),
         so that batches of both kinds concatenate."""
-        features = getattr(self.td3.critic, "features", None)
+        features = self.features
         if features is None or batch["obs"].shape[1] == features.out_dim:
             return batch
         return {**batch, "obs": features(batch["obs"]), "next_obs": features(batch["next_obs"])}

@@ -47,7 +47,8 @@ class NarrowLinear(nn.Linear):
     them all), so a run on N threads repeats the one-thread run bit for bit."""
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if x.dim() != 2 or self.bias is None or not (x.requires_grad or self.weight.requires_grad):
+        needs_grad = torch.is_grad_enabled() and (x.requires_grad or self.weight.requires_grad)
+        if x.dim() != 2 or self.bias is None or not needs_grad:  # acting: no backward to make
             return F.linear(x, self.weight, self.bias)
         return _OneThreadWeightGrad.apply(x, self.weight, self.bias)
 
