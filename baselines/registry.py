@@ -75,18 +75,19 @@ def train(
     device: str = "auto",
     resume: bool = False,
     progress: bool = True,
-    threads: int = 1,
+    threads: int | None = 1,
     **overrides: Any,
 ) -> pathlib.Path:
     """Train ``name`` on ``scenario`` for a leaderboard ``Budget``; the best policy's path.
 
     ``device``: ``auto`` runs on CPU (per-step acting with small MLPs is fastest there);
     ``cuda`` is passed to SB3 and to HyAR's networks, and refused by HPPO. ``threads``: torch's
-    CPU threads (``set_torch_threads``).
+    CPU threads (``set_torch_threads``); None (``dcmarl train``'s default) is 1, as these
+    learners' numbers are not tested to be the same on several threads.
     """
     from baselines.common.device import set_torch_threads
 
-    set_torch_threads(threads)
+    set_torch_threads(1 if threads is None else threads)
     _check(name)
     if name in SB3_NAMES:
         from baselines import sb3_agents

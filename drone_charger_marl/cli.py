@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import pathlib
 import sys
 from collections.abc import Callable
 from typing import Any
@@ -184,9 +185,9 @@ def add_train(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--threads",
         type=int,
-        default=1,
-        help="torch CPU threads: 1 for runs side by side, the machine's cores for one run alone "
-        "(a HaDMC run's numbers do not depend on it)",
+        default=None,
+        help="torch CPU threads; 1 for runs side by side. Default: every core here for HaDMC and its "
+        "ablations (their numbers do not depend on it), 1 for the other learners",
     )
     p.add_argument("--resume", action="store_true", help="continue from the run directory's checkpoint")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -201,14 +202,16 @@ def add_train(p: argparse.ArgumentParser) -> None:
 
 
 def config_override(text: str) -> tuple[str, Any]:
-    """``FIELD=VALUE`` -> (field, value); the value is read as JSON, else kept as a string."""
+    """``FIELD=VALUE`` -> (field, value); the value is read as JSON, else kept as a string. A JSON
+    list becomes a tuple: the configs' sequence fields (``hidden=[128,128]``) are tuples."""
     field, sep, value = text.partition("=")
     if not sep or not field.strip():
         raise argparse.ArgumentTypeError(f"--set ({text!r}) must look like FIELD=VALUE, e.g. n_step=10.")
     try:
-        return field.strip(), json.loads(value)
+        parsed = json.loads(value)
     except json.JSONDecodeError:
         return field.strip(), value
+    return field.strip(), tuple(parsed) if isinstance(parsed, list) else parsed
 
 
 OWNED_FIELDS = {
@@ -217,10 +220,18 @@ OWNED_FIELDS = {
 }
 """Config fields ``dcmarl train`` sets from its own arguments, and where they come from."""
 
+TRAIN_FLAGS = {
+    "device": ("--device", "auto"),
+    "resume": ("--resume", False),
+    "progress": ("--no-progress", True),
+    "threads": ("--threads", None),
+}
+"""``train()`` keyword -> (the ``dcmarl train`` flag that sets it, the value it has without the flag)."""
+
 
 def cmd_train(args: argparse.Namespace) -> int:
     from drone_charger_marl.errors import ConfigError
-    from leaderboard.competitors import get_budget, get_competitor
+    from leaderboard.competitors import get_budget, get_competitor, train_accepts
 
     comp = get_competitor(args.name)
     if comp.train is None:
@@ -229,17 +240,23 @@ def cmd_train(args: argparse.Namespace) -> int:
     owned = sorted(set(overrides) & set(OWNED_FIELDS))
     if owned:  # the config builder sets these itself; a second value would be a bare TypeError
         raise ConfigError(f"--set {owned[0]}: {OWNED_FIELDS[owned[0]]}; it cannot be set with --set.")
-    path = comp.train(  # an unknown field gets the budget_config's ConfigError (baselines.common.budget)
-        args.scenario,
-        get_budget(args.budget),
-        args.seed,
-        args.out,
-        device=args.device,
-        resume=args.resume,
-        progress=not args.no_progress,
-        threads=args.threads,
-        **overrides,
-    )
+    options = {"device": args.device, "resume": args.resume, "progress": not args.no_progress}
+    options.update(threads=args.threads, **overrides)
+    for name in list(options):  # a plugin's train may take only TrainFn's four arguments
+        if not train_accepts(comp.train, name):
+            flag, default = TRAIN_FLAGS.get(name, (f"--set {name}", object()))
+            if options[name] != default:
+                raise ConfigError(f"{flag}: {comp.name}'s train() takes no {name!r} argument.")
+            del options[name]  # left at its default: the plugin's own behaviour
+    out = pathlib.Path(args.out)
+    made = not out.exists()
+    out.mkdir(parents=True, exist_ok=True)  # TrainFn's out_dir exists, as in a sweep's cell
+    try:  # an unknown field gets the budget_config's ConfigError (baselines.common.budget)
+        path = comp.train(args.scenario, get_budget(args.budget), args.seed, out, **options)
+    except BaseException:
+        if made and not any(out.iterdir()):  # a refused run leaves no folder behind
+            out.rmdir()
+        raise
     print(f"{comp.name} {args.scenario} seed {args.seed}: wrote {path}")
     return 0
 
@@ -276,8 +293,6 @@ def add_latent_study(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_latent_study(args: argparse.Namespace) -> int:
-    import pathlib
-
     from hadmc.config import HaDMCConfig
     from hadmc.latent_study import latent_study
 

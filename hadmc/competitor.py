@@ -57,11 +57,18 @@ def train(
     device: str = "auto",
     resume: bool = False,
     progress: bool = True,
-    threads: int = 1,
+    threads: int | None = 1,
     **overrides: Any,
 ) -> pathlib.Path:
-    """Train ``variant`` on ``scenario`` for a leaderboard ``Budget``; the best policy's path."""
+    """Train ``variant`` on ``scenario`` for a leaderboard ``Budget``; the best policy's path.
+
+    ``threads``: torch's CPU threads; None takes every core here (``dcmarl train``'s default), as a
+    HaDMC run's numbers do not depend on the thread count (docs/hadmc.md, "Training runs")."""
+    from baselines.common.device import machine_cores
     from hadmc.trainer import train_hadmc
+
+    if threads is None:
+        threads = machine_cores()
 
     cfg = budget_config(budget.name, budget.env_steps, _check_variant(variant), **overrides)
     return train_hadmc(

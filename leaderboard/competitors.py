@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import dataclasses
 import importlib.metadata
+import inspect
 import pathlib
 import warnings
 from collections.abc import Callable
@@ -67,6 +68,16 @@ def get_budget(name: str) -> Budget:
 
 TrainFn = Callable[[str, Budget, int, pathlib.Path], "str | pathlib.Path"]
 """``train(scenario, budget, seed, out_dir) -> checkpoint path`` (train split only)."""
+
+
+def train_accepts(train: Callable[..., Any], name: str) -> bool:
+    """Whether ``train`` takes the keyword ``name``: the built-in learners take ``device``,
+    ``resume``, ``progress`` and ``threads`` beside ``TrainFn``'s four, a plugin may take none."""
+    try:
+        params = inspect.signature(train).parameters.values()
+    except (TypeError, ValueError):
+        return False
+    return any(p.name == name or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
 
 
 @dataclasses.dataclass(frozen=True)

@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import concurrent.futures
 import dataclasses
-import inspect
 import multiprocessing
 import pathlib
 import re
@@ -30,7 +29,7 @@ from tqdm.auto import tqdm
 
 from drone_charger_marl.errors import CheckpointError, ConfigError, SubmissionError
 from drone_charger_marl.standard_set import check_scenario
-from leaderboard.competitors import Competitor, get_budget, get_competitor
+from leaderboard.competitors import Competitor, get_budget, get_competitor, train_accepts
 from leaderboard.store import Store
 from leaderboard.submission import evaluate, read_submission, write_submission
 from leaderboard.verify import verify_submission
@@ -96,9 +95,9 @@ def run_cell(competitor: Competitor, cell: SweepCell, out_dir: str) -> str:
         if competitor.train is None or cell.budget is None:
             raise CheckpointError(f"cell {cell.label()}: learned competitor without train() or budget.")
         args = (cell.scenario, get_budget(cell.budget), cell.seed, cdir)
-        kwargs: dict[str, Any] = {"progress": False} if _accepts(competitor.train, "progress") else {}
+        kwargs: dict[str, Any] = {"progress": False} if train_accepts(competitor.train, "progress") else {}
         # an interrupted or finished earlier attempt is continued, never redone, when train() can resume
-        if _holds_training(cdir) and _accepts(competitor.train, "resume"):
+        if _holds_training(cdir) and train_accepts(competitor.train, "resume"):
             kwargs["resume"] = True
         checkpoint = str(competitor.train(*args, **kwargs))
     sub = evaluate(
@@ -118,15 +117,6 @@ def run_cell(competitor: Competitor, cell: SweepCell, out_dir: str) -> str:
 def _holds_training(cdir: pathlib.Path) -> bool:
     """Whether a cell folder holds files of an earlier training attempt (not only our own logs)."""
     return any(p.name != SUBMISSION_FILE for p in cdir.iterdir())
-
-
-def _accepts(train: Callable[..., Any], name: str) -> bool:
-    """Whether ``train`` takes the keyword ``name`` (built-in learners take resume= and progress=)."""
-    try:
-        params = inspect.signature(train).parameters.values()
-    except (TypeError, ValueError):
-        return False
-    return any(p.name == name or p.kind is inspect.Parameter.VAR_KEYWORD for p in params)
 
 
 def _submit_file(store: Store, cell: SweepCell, path: pathlib.Path) -> CellOutcome:

@@ -380,9 +380,10 @@ def test_cli_train_set_overrides_config_fields_and_names_unknown_ones(tmp_path, 
 
     out = tmp_path / "run"
     argv = ["train", "HaDMC", "--scenario", "SA1", "--budget", "smoke", "--out", str(out), "--no-progress"]
-    assert cli.main([*argv, "--set", "shield=true", "--set", "n_step=3", "--set", "reward=sparse"]) == 0
+    sets = ["--set", "shield=true", "--set", "n_step=3", "--set", "reward=sparse", "--set", "hidden=[48,48]"]
+    assert cli.main([*argv, *sets]) == 0
     cfg = json.loads((out / "config.json").read_text())["config"]
-    assert (cfg["shield"], cfg["n_step"], cfg["reward"]) == (True, 3, "sparse")
+    assert (cfg["shield"], cfg["n_step"], cfg["reward"], cfg["hidden"]) == (True, 3, "sparse", [48, 48])
     assert HaDMCPolicy(out / "policy.pt", "SA1").shield is not None
     other = tmp_path / "other"
     assert cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "bogus=1"]) == 2
@@ -395,6 +396,33 @@ def test_cli_train_set_overrides_config_fields_and_names_unknown_ones(tmp_path, 
     with pytest.raises(SystemExit):
         cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "n_step"])
     assert "FIELD=VALUE" in capsys.readouterr().err
+
+
+def test_cli_train_gives_hadmc_every_core_by_default_and_the_other_learners_one(
+    tmp_path, monkeypatch
+) -> None:
+    import baselines.common.device as device
+    import hadmc.trainer
+
+    class Started(Exception):
+        pass
+
+    seen: list[int] = []
+
+    def record(*args, threads: int, **kwargs):  # noqa: ANN002, ANN003, ANN202
+        seen.append(threads)
+        raise Started
+
+    monkeypatch.setattr(device, "machine_cores", lambda: 7)
+    monkeypatch.setattr(hadmc.trainer, "train_hadmc", record)
+    argv = ["train", "HaDMC-ML", "--scenario", "SA1", "--budget", "smoke", "--out", str(tmp_path / "a")]
+    for extra in ([], ["--threads", "1"]):
+        with pytest.raises(Started):
+            cli.main([*argv, *extra])
+    monkeypatch.setattr(device, "set_torch_threads", lambda threads: record(threads=threads))
+    with pytest.raises(Started):
+        cli.main(["train", "DQN", "--scenario", "SA1", "--budget", "smoke", "--out", str(tmp_path / "b")])
+    assert seen == [7, 1, 1]
 
 
 def test_frequency_variance() -> None:

@@ -117,22 +117,30 @@ def test_set_torch_threads_refuses_what_is_not_a_positive_integer(threads) -> No
         set_torch_threads(threads)
 
 
-def _run(tmp_path, name: str, threads: int, narrow: int, monkeypatch) -> dict:  # noqa: ANN001
-    """A short run at the cpu budget's network and batch sizes with HaDMC's cpu recipe."""
+def _run(tmp_path, name: str, threads: int, narrow: int, monkeypatch, variant: str = "full") -> dict:  # noqa: ANN001
+    """A short run at the cpu budget's network and batch sizes (HaDMC's: with its cpu recipe)."""
     monkeypatch.setattr(networks, "NARROW", narrow)
     cfg = budget_config(
-        "cpu", 600, pretrain_steps=20, pretrain_buffer_size=2_000, eval_every=300, checkpoint_every=300
+        "cpu",
+        600,
+        variant,
+        pretrain_steps=20,
+        pretrain_buffer_size=2_000,
+        eval_every=300,
+        checkpoint_every=300,
     )
-    assert all(getattr(cfg, k) == v for k, v in CPU_RECIPE.items())
+    assert all(getattr(cfg, k) == v for k, v in CPU_RECIPE.items()) == (variant == "full")
     out = tmp_path / name
     train_hadmc("SA1", cfg, 0, out, device="cpu", progress=False, threads=threads)
     state = torch.load(out / "policy_last.pt", weights_only=True)
     rows = [r for r in csv.reader(open(out / "metrics.csv")) if "steps_per_second" not in r[1]]
-    return {"actor": state["actor"], "critic": state["critic"], "metrics": rows}
+    nets = ("actor", "critic", "decoder") if "critic" in state else ("actor", "decoder")
+    return {**{n: state[n] for n in nets}, "metrics": rows}
 
 
 def _same(a: dict, b: dict) -> bool:
-    tensors = all(torch.equal(a[n][k], b[n][k]) for n in ("actor", "critic") for k in a[n])
+    nets = [n for n in a if n != "metrics"]
+    tensors = all(torch.equal(a[n][k], b[n][k]) for n in nets for k in a[n])
     return tensors and a["metrics"] == b["metrics"]
 
 
@@ -143,3 +151,12 @@ def test_a_run_on_two_threads_repeats_the_one_thread_run_bit_for_bit(tmp_path, m
     plain_one = _run(tmp_path, "plain-one", 1, 0, monkeypatch)
     assert _same(one, plain_one)  # NarrowLinear is linear's arithmetic on one thread
     assert not _same(one, _run(tmp_path, "plain-two", 2, 0, monkeypatch))
+
+
+@pytest.mark.parametrize("variant", ["no_aae", "no_ml"])
+def test_an_ablation_run_on_two_threads_repeats_the_one_thread_run(tmp_path, monkeypatch, variant) -> None:  # noqa: ANN001
+    """The ablations train on the plain preset, with the AAE (no_ml) pre-trained and trained: what
+    lets ``dcmarl train`` give them every core by default."""
+    one = _run(tmp_path, "one", 1, networks.NARROW, monkeypatch, variant)
+    assert len(one["metrics"]) > 100 and "decoder" in one
+    assert _same(one, _run(tmp_path, "two", 2, networks.NARROW, monkeypatch, variant))

@@ -123,6 +123,16 @@ def toy_registered(monkeypatch):
     monkeypatch.setitem(COMPETITORS, "Toy", TOY)
 
 
+def test_cli_trains_a_plugin_whose_train_takes_only_the_four_arguments(tmp_path, toy_registered, capsys):
+    out = tmp_path / "toy"
+    assert main(["train", "Toy", "--scenario", "SA1", "--budget", "smoke", "--out", str(out)]) == 0
+    assert json.loads((out / "toy.json").read_text())["tau"] in (4.0, 6.0, 8.0)
+    for extra, flag in ((["--threads", "2"], "--threads"), (["--set", "lr=0.1"], "--set lr")):
+        other = tmp_path / "other"
+        assert main(["train", "Toy", "--scenario", "SA1", "--out", str(other), *extra]) == 2
+        assert f"{flag}: Toy's train() takes no" in capsys.readouterr().err and not other.exists()
+
+
 def test_evaluate_learned_from_checkpoint_then_submit(tmp_path, toy_registered, capsys):
     for s in ("SA1", "SR1"):
         (tmp_path / s).mkdir()
