@@ -59,6 +59,10 @@ class HaDMCConfig:
     """Critic steps per actor step and target update."""
     batch_size: int = 256
     """Policy mini-batch b_mu (also the number of tuples collected before updates start)."""
+    update_every: int = 1
+    """Learner-side, not the paper's: one TD3 update (critic step) every this many env steps (SB3's
+    ``train_freq``); 1, the paper's Algorithm 1, updates after every step. Larger trains faster in
+    wall time with fewer updates for the same env-step budget."""
     buffer_size: int = 10_000
     """Capacity of the policy replay buffer R_mu."""
     exploration_noise: float = 0.1
@@ -261,6 +265,7 @@ class HaDMCConfig:
             "kappa2",
             "policy_delay",
             "batch_size",
+            "update_every",
             "buffer_size",
             "pretrain_buffer_size",
             "pretrain_batch_size",

@@ -86,6 +86,7 @@ def train_hadmc(
     loop_cfg = LoopConfig(
         total_steps=cfg.total_steps,
         learning_starts=cfg.batch_size,
+        update_every=cfg.update_every,
         eval_every=cfg.eval_every,
         checkpoint_every=cfg.checkpoint_every,
         log_every=min(1000, cfg.eval_every),

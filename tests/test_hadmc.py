@@ -375,6 +375,14 @@ def test_cli_train_rejects_an_untrainable_competitor(tmp_path, capsys) -> None:
     assert "not trainable" in capsys.readouterr().err
 
 
+@pytest.mark.parametrize("every", [1, 3])
+def test_update_every_updates_at_the_steps_it_names(tmp_path, every: int) -> None:
+    cfg = budget_config("smoke", 300, update_every=every, eval_every=300, checkpoint_every=300)
+    state = train_hadmc("SA1", cfg, 0, tmp_path, device="cpu", progress=False).state
+    # one-step TD stores a transition per step, so the replay holds batch_size from that step on
+    assert state.updates == sum(1 for s in range(cfg.batch_size, 301) if s % every == 0)
+
+
 def test_cli_train_set_overrides_config_fields_and_names_unknown_ones(tmp_path, capsys) -> None:
     import json
 

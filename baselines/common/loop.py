@@ -130,6 +130,8 @@ class LoopConfig:
     """Checkpoint at the first episode end after every this many steps (and at the end)."""
     log_every: int = 1000
     """Write loss and speed scalars every this many steps."""
+    update_every: int = 1
+    """One agent update at every env step that is a multiple of this (1: after every step)."""
     truncation_as_failure: bool = False
     """Learner-side only: store a time-limit truncation in the replay buffer as a failure, i.e. with
     the env's own failure reward added to the stage reward (``truncation_penalty``: xi3 (n - sum nu)
@@ -268,7 +270,7 @@ class OffPolicyLoop:
             ep_return += reward
             ep_len += 1
             bar.update(1)
-            if len(self.replay) >= cfg.learning_starts:
+            if len(self.replay) >= cfg.learning_starts and st.steps % cfg.update_every == 0:
                 losses = self.agent.update(self.replay)
                 st.updates += 1
             if st.steps % cfg.log_every == 0:
