@@ -459,11 +459,15 @@ CPU_RECIPE: dict[str, Any] = {
     # a slower actor, and greedy acting by the critic's best allowed row
     "actor_lr": 1e-4,
     "select_by_critic": True,
+    # one update every second env step, on 128-wide networks: the 10-minute target on 40 PoIs
+    "update_every": 2,
+    "hidden": (128, 128),
 }
 """HaDMC's learner recipe at the ``cpu`` budget, on top of ``BUDGET_LENGTHS["cpu"]``: with it HaDMC
-beats GRD at 40k env steps (docs/hadmc.md, "Budgets"). HaDMC only: its AAE and the table's
-mutual learning act on nothing under it (full_observation + full_charge fix a_con, freeze_table
-the table), so the two ablations keep the plain ``cpu`` preset, where what they remove matters."""
+beats GRD at 40k env steps, and a 40-PoI run trains in under 10 minutes on 2 cores (docs/hadmc.md,
+"Budgets"). HaDMC only: its AAE and the table's mutual learning act on nothing under it
+(full_observation + full_charge fix a_con, freeze_table the table), so the two ablations keep the
+plain ``cpu`` preset, where what they remove matters."""
 
 VARIANT_RECIPES: dict[tuple[str, str], dict[str, Any]] = {("cpu", "full"): CPU_RECIPE}
 """(budget, variant) -> learner settings on top of the budget's, which ``overrides`` may replace."""
