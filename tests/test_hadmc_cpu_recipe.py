@@ -70,5 +70,14 @@ def test_training_at_the_cpu_budget_reproduces_the_shipped_sa1_checkpoint_bit_fo
         torch.set_num_threads(1)  # what the rest of the suite runs on
     ours = load_checkpoint(result.policy_path, (POLICY_KIND,))
     shipped = load_checkpoint(reference_checkpoint("full", "SA1"), (POLICY_KIND,))
+    # The latent box (decoder.latent_low/high: percentiles of the encoder's codes of 20,000 rows,
+    # computed once after pre-training) can differ in its last bits between CPUs: 1.7e-6 was
+    # measured between the machine that trained the shipped file and another of this kind, every
+    # weight equal. Under the recipe a_con is fixed, so the box acts on no decision (the episodes
+    # were the same); every weight is still compared bit for bit.
+    box = {"latent_low", "latent_high"}
     for part in ("actor", "decoder", "critic"):  # the shipped critic holds Q1 only
-        assert all(torch.equal(ours[part][k], shipped[part][k]) for k in shipped[part]), part
+        exact = [k for k in shipped[part] if k not in box]
+        assert all(torch.equal(ours[part][k], shipped[part][k]) for k in exact), part
+    for k in box:
+        assert torch.allclose(ours["decoder"][k], shipped["decoder"][k], rtol=0, atol=1e-5), k
