@@ -1,6 +1,9 @@
 """experiments/first_policy.py: with canonical_key "grd" and anchor_start, the untrained agent plays
 GRD-ED's schedule; without anchor_start it does not. Acting by the actor's nearest row: the
-``cpu`` recipe's ``select_by_critic`` (acting by the untrained critic) is switched off."""
+``cpu`` recipe's ``select_by_critic`` (acting by the untrained critic) is switched off. The anchor
+fixes only the charger's coordinates of z; the drone's keeps its Kaiming draw, which depends on the
+widths, so the test keeps the 256-wide networks the experiment was measured with (the recipe's
+128-wide ones draw a drone coordinate that differs from GRD-ED on one of these three deployments)."""
 
 from __future__ import annotations
 
@@ -17,6 +20,7 @@ GRD_KEY = {
     "full_charge": True,
     "canonical_key": "grd",
     "select_by_critic": False,
+    "hidden": (256, 256),
 }
 
 
