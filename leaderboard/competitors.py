@@ -47,8 +47,9 @@ BUDGETS: dict[str, Budget] = {
     "cpu": Budget(
         "cpu",
         40_000,
-        "one scenario in <= 10 min on a 2-core CPU (HaDMC's plain cpu preset, SR4: 9.7 min measured; "
-        "HaDMC's cpu recipe alone with --threads 2: SA1 9.95 min, SA4 13.3 min; docs/hadmc.md)",
+        "one scenario in <= 10 min on a 2-core CPU (HaDMC's cpu recipe, SR4, the largest: 6.1 min with one "
+        "thread, two runs at a time; 11.7 min alone on a 2-core machine about twice as slow, where SA1 "
+        "takes 8.7 min two at a time; docs/hadmc.md)",
     ),
     "paper": Budget("paper", 8_000_000, "the paper's training length (8e6 env steps)"),
 }
