@@ -197,7 +197,7 @@ def add_train(p: argparse.ArgumentParser) -> None:
         default=[],
         metavar="FIELD=VALUE",
         type=config_override,
-        help="override a field of the competitor's config (a JSON value: --set shield=true --set n_step=10)",
+        help="override a field of the competitor's config (a JSON value: --set exploration_noise=0.2 --set hidden=[128,128])",
     )
 
 
@@ -206,7 +206,7 @@ def config_override(text: str) -> tuple[str, Any]:
     list becomes a tuple: the configs' sequence fields (``hidden=[128,128]``) are tuples."""
     field, sep, value = text.partition("=")
     if not sep or not field.strip():
-        raise argparse.ArgumentTypeError(f"--set ({text!r}) must look like FIELD=VALUE, e.g. n_step=10.")
+        raise argparse.ArgumentTypeError(f"--set ({text!r}) must look like FIELD=VALUE, e.g. exploration_noise=0.2.")
     try:
         parsed = json.loads(value)
     except json.JSONDecodeError:

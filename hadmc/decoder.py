@@ -11,29 +11,20 @@ Inference (docs/hadmc.md explains each choice):
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 from torch import nn
 
 from baselines.common.networks import mlp
-from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.observation import CP_SIZE, charging_points_start
-
-POSITION_ATOL = 1e-6
-"""Two normalised positions within this distance (per coordinate) are the same point."""
 
 
 class EmbeddingTable(nn.Module):
     """2m learnable rows of size kappa1; row i, squashed by tanh, stands for joint action i."""
 
-    def __init__(self, num_actions: int, dim: int, generator: torch.Generator, code: str = "random") -> None:
+    def __init__(self, num_actions: int, dim: int, generator: torch.Generator) -> None:
         super().__init__()
         # The paper: zero-centred Gaussian with std 1, clipped to [-1, 1] by value.
-        weight = torch.randn(num_actions, dim, generator=generator).clamp_(-1.0, 1.0)
-        # drawn either way, so that the networks built after the table get the same init
-        self.weight = nn.Parameter(weight if code == "random" else table_rows(code, num_actions, dim))
+        self.weight = nn.Parameter(torch.randn(num_actions, dim, generator=generator).clamp_(-1.0, 1.0))
 
     def forward(self, a_dis: torch.Tensor) -> torch.Tensor:
         """a_emb = tanh(q[a_dis]): the embedding lives where z lives, in [-1, 1]^kappa1."""
@@ -43,74 +34,12 @@ class EmbeddingTable(nn.Module):
         return torch.tanh(self.weight)
 
 
-def table_rows(code: str, num_actions: int, dim: int) -> torch.Tensor:
-    """The rows q of a ``table_code`` other than "random"; row m a + k codes (a, c_k).
-
-    Coordinate 0 is the drone's a (q = -1 charge, +1 observe). The charger's c_k is
-    - ``binary``: the ceil(log2 m) binary digits of k on the next coordinates (q = +-1: bit set or not);
-    - ``circle``: a point on the next two, tanh(q) = tanh(1) (sin, cos) of 2 pi (k - 1) / (m - 1)
-      for k >= 1 and 0 for the depot (k = 0): clockwise from 12 o'clock, as the charging points are
-      around the depot once ``canonical_order`` ranks them so.
-    The other coordinates are 0. +-1 is the random init's clip bound, so codes reach +-0.76. Each
-    agent's choice is then a direction of z of its own, which the networks can read and write
-    linearly (random rows scatter the 2m joint actions with no structure)."""
-    m = num_actions // 2
-    need = 1 + (max(1, math.ceil(math.log2(m))) if code == "binary" else 2)
-    if need > dim:
-        raise ConfigError(
-            f"kappa1 ({dim}) must be >= {need} for table_code {code!r} with m = {m} charging points "
-            f"(1 coordinate for the drone's a, {need - 1} for the charger's c_k)."
-        )
-    bound = math.tanh(1.0)
-    rows = torch.zeros(num_actions, dim, dtype=torch.float64)
-    for i in range(num_actions):
-        a, k = divmod(i, m)
-        rows[i, 0] = 1.0 if a else -1.0
-        if code == "binary":
-            for b in range(need - 1):
-                rows[i, 1 + b] = 1.0 if (k >> b) & 1 else -1.0
-        elif k > 0:
-            theta = 2 * math.pi * (k - 1) / (m - 1)
-            rows[i, 1] = math.atanh(bound * math.sin(theta))
-            rows[i, 2] = math.atanh(bound * math.cos(theta))
-    return rows.float()
-
-
 def nearest_action(z: np.ndarray, codes: np.ndarray, mask: np.ndarray | None) -> int:
     """argmin_i ||z - codes[i]|| over the rows ``mask`` allows (all rows if it allows none)."""
     dist = ((codes - z) ** 2).sum(axis=1)
     if mask is not None and mask.any():
         dist = np.where(mask.astype(bool), dist, np.inf)
     return int(np.argmin(dist))
-
-
-def charging_point_here(obs: np.ndarray, m: int) -> np.ndarray:
-    """Boolean mask over the m charging points: the one the drone stands at (if any), read from
-    ``obs`` (the drone's x/A, y/A first, the charging points' x/A, y/A last)."""
-    cp0 = charging_points_start(obs.shape[0], m)
-    cps = obs[cp0 : cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2]
-    return np.all(np.abs(cps - obs[:2]) <= POSITION_ATOL, axis=1)
-
-
-def forbid_idle_rendezvous(obs: np.ndarray, mask: np.ndarray | None, m: int) -> np.ndarray | None:
-    """The joint mask without "charge at the charging point where the drone already is".
-
-    The drone only stands at a charging point after a charge there, and charging there again is the
-    same as having charged longer the first time (the charger is there, so they meet at once, and
-    tau~ has the same cap (e - e_k) / gamma_c): no schedule is lost, while the learner can no longer
-    stall by "charging" in place (0 time, or a full battery) until the episode is truncated. A
-    learner choice (``HaDMCConfig.mask_idle_rendezvous``), read from the observation alone (the
-    drone's x/A, y/A first, the charging points' x/A, y/A last; ``drone_charger_marl.observation``).
-    If it would leave nothing allowed, ``mask`` is returned unchanged.
-    """
-    if mask is None:
-        return mask
-    here = charging_point_here(obs, m)
-    if not here.any():
-        return mask
-    refined = np.array(mask, copy=True)
-    refined[:m][here] = 0
-    return refined if refined.any() else mask
 
 
 class AdversarialAutoencoder(nn.Module):
@@ -151,10 +80,9 @@ class ActionDecoder(nn.Module):
         cond_dim: int,
         use_aae: bool,
         generator: torch.Generator,
-        table_code: str = "random",
     ) -> None:
         super().__init__()
-        self.table = EmbeddingTable(num_actions, kappa1, generator, table_code)
+        self.table = EmbeddingTable(num_actions, kappa1, generator)
         self.aae = AdversarialAutoencoder(kappa1, kappa2, hidden, cond_dim) if use_aae else None
         self.register_buffer("latent_low", -torch.ones(kappa2))
         self.register_buffer("latent_high", torch.ones(kappa2))
@@ -168,8 +96,7 @@ class ActionDecoder(nn.Module):
         """tanh(q), cached as numpy (float64)."""
         if self._codes_np is None:
             self.refresh_cache()
-        assert self._codes_np is not None
-        return self._codes_np
+        return self._codes_np  # type: ignore[return-value]
 
     def set_latent_bounds(self, codes: torch.Tensor, percentile: float) -> None:
         """Per-dimension [p, 100 - p] percentiles of the encoder's codes: the region x maps onto."""

@@ -66,7 +66,7 @@ class DecoderTrainer:
         self.decoder, self.cfg, self.generator, self.device = decoder, cfg, generator, device
         aae = decoder.aae
         recon_params = list(aae.encoder.parameters()) + list(aae.decoder.parameters())
-        if cfg.mutual_learning and not cfg.freeze_table:
+        if cfg.mutual_learning:
             recon_params += list(decoder.table.parameters())
         self.recon_opt = torch.optim.Adam(recon_params, lr=cfg.decoder_lr, fused=True)
         self.disc_opt = torch.optim.Adam(aae.discriminator.parameters(), lr=cfg.decoder_lr, fused=True)
@@ -79,7 +79,7 @@ class DecoderTrainer:
             raise RuntimeError("no AAE")
         con = u.unsqueeze(-1)
         emb = table(a_dis)
-        if not cfg.mutual_learning or cfg.freeze_table:
+        if not cfg.mutual_learning:
             emb = emb.detach()
         # (1) reconstruction: encoder, decoder (and the table through both a_emb's, with mutual learning).
         emb_hat, con_hat = aae.decode(aae.encode(emb, con))

@@ -19,14 +19,12 @@ from baselines.common.checkpoint import load_checkpoint, save_checkpoint
 from baselines.common.device import select_device, set_torch_threads
 from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop
-from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import Generators, make_generators
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
 from hadmc.agent import HaDMCAgent, build_for_scenario
 from hadmc.config import HaDMCConfig
-from hadmc.demonstrations import DEMONSTRATORS, collect_demonstrations, demonstration_capacity
 from hadmc.policy import save_policy
 from hadmc.pretrain import DecoderTrainer, collect_random_transitions
 
@@ -75,8 +73,8 @@ def train_hadmc(
     # --- one seeding block: every random draw below comes from these generators.
     gens = make_generators(seed)
     setup = build_for_scenario(cfg, scenario, gens, dev)
-    agent, env, train_deps, eval_deps = setup.agent, setup.env, setup.train, setup.held_out
-    ranges, shield, obs_dim = setup.ranges, setup.shield, setup.obs_dim
+    agent, env, eval_deps = setup.agent, setup.env, setup.held_out
+    ranges, obs_dim = setup.ranges, setup.obs_dim
     # written once the agent is built, so that a config the scenario refuses leaves no run folder
     out.mkdir(parents=True, exist_ok=True)
     (out / "config.json").write_text(
@@ -86,17 +84,10 @@ def train_hadmc(
     loop_cfg = LoopConfig(
         total_steps=cfg.total_steps,
         learning_starts=cfg.batch_size,
-        update_every=cfg.update_every,
         eval_every=cfg.eval_every,
         checkpoint_every=cfg.checkpoint_every,
         log_every=min(1000, cfg.eval_every),
-        truncation_as_failure=cfg.truncation_as_failure,
-        reward_scale=cfg.reward_scale,
-        progress_reward=cfg.progress_reward,
-        potential_shaping=cfg.potential_shaping,
-        rate_reference=cfg.rate_reference,
-        n_step=cfg.n_step,
-        gamma=cfg.gamma,
+        prior_steps=cfg.collected_before_policy,  # R_pi's env steps count against the budget
     )
 
     def save_run(loop_state: dict[str, Any]) -> None:
@@ -109,8 +100,6 @@ def train_hadmc(
                 "config": cfg.to_dict(),
                 "agent": agent.state_dict(),
                 "replay": replay.state_dict(),
-                "demonstrations": None if demos is None else demos.state_dict(),
-                "labels": None if agent.labels is None else agent.labels.state_dict(),
                 "generators": gens.state_dict(),
                 "loop": loop_state,
             },
@@ -125,35 +114,18 @@ def train_hadmc(
             ranges,
             agent.td3.actor,
             agent.decoder,
-            shield,
             {"step": loop.state.steps, "seed": seed, **scalars},
-            agent.td3.critic,
         )
 
-    demos: ReplayBuffer | None = None
-    if cfg.demo_labels:
-        agent.labeller = lambda: DEMONSTRATORS[cfg.demonstrations](env.sim)
     if saved is None:
         if cfg.uses_aae:
             _pretrain_decoder(agent, env, cfg, gens, dev, out, seed)
         logger = RunLogger(out)
-        if cfg.demonstrations:
-            demos, scalars = collect_demonstrations(cfg.demonstrations, agent, env, train_deps, loop_cfg)
-            logger.log(0, scalars)
-        agent.demonstrations = demos
-        loop_cfg = _minus_demonstrated(loop_cfg, demos)
         loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
         save_run(loop.state_dict())  # the decoder phase is never redone after this point
     else:
         agent.load_state_dict(saved["agent"])
         replay.load_state_dict(saved["replay"])
-        if cfg.demonstrations:
-            demos = agent.new_replay(demonstration_capacity(train_deps))
-            demos.load_state_dict(saved["demonstrations"])
-        if agent.labels is not None:
-            agent.labels.load_state_dict(saved["labels"])
-        agent.demonstrations = demos
-        loop_cfg = _minus_demonstrated(loop_cfg, demos)
         gens.load_state_dict(saved["generators"])
         logger = RunLogger(out, resume_step=int(saved["loop"]["counters"]["steps"]))
         loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
@@ -172,23 +144,9 @@ def train_hadmc(
         ranges,
         agent.td3.actor,
         agent.decoder,
-        shield,
         {"step": state.steps, "seed": seed},
-        agent.td3.critic,
     )
     return TrainResult(out / "policy.pt", state)
-
-
-def _minus_demonstrated(loop_cfg: LoopConfig, demos: ReplayBuffer | None) -> LoopConfig:
-    """The policy phase's length: the budget less the env steps the demonstrations took (one per
-    stored transition, whatever ``n_step``), so that a run with them costs the same env steps."""
-    if demos is None:
-        return loop_cfg
-    if len(demos) >= loop_cfg.total_steps:
-        raise ConfigError(
-            f"total_steps ({loop_cfg.total_steps}) must exceed the {len(demos)} env steps of the demonstrations."
-        )
-    return dataclasses.replace(loop_cfg, total_steps=loop_cfg.total_steps - len(demos))
 
 
 def _pretrain_decoder(

@@ -25,25 +25,25 @@ BUILDERS = {
 @pytest.mark.parametrize("name", BUILDERS)
 def test_the_step_count_comes_from_env_steps_and_overrides_win_over_the_budget(name) -> None:
     build = BUILDERS[name]
-    cfg = build("smoke", 321, eval_every=77)
-    assert (cfg.total_steps, cfg.eval_every) == (321, 77)
-    assert build("smoke", 321).eval_every != 77  # the budget's own value, which the override replaced
+    cfg = build("smoke", 1321, eval_every=77)
+    assert (cfg.total_steps, cfg.eval_every) == (1321, 77)
+    assert build("smoke", 1321).eval_every != 77  # the budget's own value, which the override replaced
 
 
 @pytest.mark.parametrize("name", BUILDERS)
 def test_an_override_of_the_step_count_names_the_argument_to_use(name) -> None:
     with pytest.raises(
         ConfigError,
-        match=r"total_steps \(80000\) is budget_config's env_steps argument \(321 here\); pass env_steps=80000",
+        match=r"total_steps \(80000\) is budget_config's env_steps argument \(1321 here\); pass env_steps=80000",
     ):
-        BUILDERS[name]("smoke", 321, total_steps=80000)
+        BUILDERS[name]("smoke", 1321, total_steps=80000)
 
 
 @pytest.mark.parametrize("name", BUILDERS)
 def test_an_unknown_field_is_named(name) -> None:
     with pytest.raises(ConfigError, match=r"overrides \['bogus'\]: \w+Config has no such field; known: \["):
-        BUILDERS[name]("smoke", 321, bogus=1)
+        BUILDERS[name]("smoke", 1321, bogus=1)
 
 
 def test_hadmcs_variant_is_its_argument() -> None:
-    assert hadmc_config.budget_config("smoke", 321, "no_aae").variant == "no_aae"
+    assert hadmc_config.budget_config("smoke", 1321, "no_aae").variant == "no_aae"

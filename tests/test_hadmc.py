@@ -9,21 +9,16 @@ import pytest
 import torch
 
 import drone_charger_marl.cli as cli
-from baselines.common.logger import RunLogger
-from baselines.common.loop import LoopConfig, OffPolicyLoop
-from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
-from baselines.grd import grd_decision
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.joint import JointEnv
-from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.standard_set import load_deployments
 from hadmc.agent import HaDMCAgent, build_decoder
 from hadmc.competitor import make_policy
 from hadmc.config import VARIANT_NAMES, HaDMCConfig, budget_config
-from hadmc.decoder import forbid_idle_rendezvous, nearest_action
+from hadmc.decoder import nearest_action
 from hadmc.latent_study import frequency_variance, latent_study
 from hadmc.losses import discriminator_loss, encoder_adversarial_loss, reconstruction_loss
 from hadmc.policy import HaDMCPolicy
@@ -38,7 +33,7 @@ TINY = dict(
     pretrain_steps=30,
     pretrain_batch_size=128,
     batch_size=32,
-    total_steps=300,
+    total_steps=900,  # 600 of R_pi's collection, then 300 of policy training
     eval_every=150,
     checkpoint_every=100,
     eval_deployments=3,
@@ -75,13 +70,12 @@ def test_defaults_are_the_papers_table() -> None:
         ("kappa1", 0),
         ("kappa2", 1.5),
         ("lr", 0.0),
-        ("actor_lr", -1e-4),
         ("gamma", 1.2),
         ("alpha1", 1.0),
         ("hidden", (0,)),
         ("hidden", [64]),
         ("latent_percentile", 50.0),
-        ("reward", "dense"),
+        ("total_steps", 100),  # below pretrain_buffer_size: R_pi would eat the budget
         ("pretrain_steps", -1),
     ],
 )
@@ -124,57 +118,6 @@ def test_embedding_table_init_and_nearest_action_respects_the_mask() -> None:
     only[5] = 1
     assert nearest_action(codes[0], codes, only) == 5
     assert nearest_action(codes[3], codes, np.zeros(8, dtype=np.int8)) == 3  # nothing allowed: unmasked
-
-
-@pytest.mark.parametrize("m", [4, 8, 12, 16])
-def test_binary_table_code_puts_each_agents_choice_on_coordinates_of_its_own(m: int) -> None:
-    gen = torch.Generator().manual_seed(0)
-    codes = build_decoder(HaDMCConfig(table_code="binary"), 78, m, gen).table.codes().detach().numpy()
-    bits = int(np.ceil(np.log2(m)))
-    assert codes.shape == (2 * m, 6) and np.allclose(np.abs(codes[:, : 1 + bits]), np.tanh(1.0))
-    assert np.all(codes[:, 1 + bits :] == 0)
-    for i in range(2 * m):
-        a, k = divmod(i, m)
-        assert (codes[i, 0] > 0) == bool(a)  # the drone's a on coordinate 0 alone
-        assert sum(int(codes[i, 1 + b] > 0) << b for b in range(bits)) == k  # c_k's binary digits
-        assert nearest_action(codes[i], codes, None) == i
-    gaps = np.linalg.norm(codes[:, None] - codes[None], axis=-1) + np.eye(2 * m) * 9
-    assert np.isclose(gaps.min(), 2 * np.tanh(1.0))  # rows differ in one digit at least
-    # the rest of the init is the random table's: the generator is drawn the same either way
-    after_coded = torch.rand(1, generator=gen)
-    gen.manual_seed(0)
-    build_decoder(HaDMCConfig(), 78, m, gen)
-    assert torch.equal(after_coded, torch.rand(1, generator=gen))
-
-
-@pytest.mark.parametrize("m", [4, 16])
-def test_circle_table_code_places_the_charging_points_clockwise(m: int) -> None:
-    codes = build_decoder(HaDMCConfig(table_code="circle"), 78, m, torch.Generator()).table.codes()
-    codes = codes.detach().double().numpy()
-    r = np.tanh(1.0)
-    assert np.allclose(codes[:, 0], np.repeat([-r, r], m)) and np.all(codes[:, 3:] == 0)
-    assert np.all(codes[[0, m], 1:3] == 0)  # the depot at the centre
-    theta = 2 * np.pi * np.arange(m - 1) / (m - 1)
-    for a in (0, 1):
-        assert np.allclose(
-            codes[a * m + 1 : (a + 1) * m, 1:3], r * np.stack([np.sin(theta), np.cos(theta)], 1)
-        )
-    for i in range(2 * m):
-        assert nearest_action(codes[i], codes, None) == i
-
-
-def test_table_code_needs_room_for_the_charger_part(tmp_path) -> None:
-    build_decoder(HaDMCConfig(table_code="binary", kappa1=4), 78, 8, torch.Generator())  # 1 + 3 fit
-    with pytest.raises(ConfigError, match=r"kappa1 \(4\) must be >= 5 for table_code 'binary' with m = 16"):
-        build_decoder(HaDMCConfig(table_code="binary", kappa1=4), 78, 16, torch.Generator())
-    with pytest.raises(ConfigError, match=r"kappa1 \(2\) must be >= 3 for table_code 'circle'"):
-        build_decoder(HaDMCConfig(table_code="circle", kappa1=2), 78, 4, torch.Generator())
-    with pytest.raises(ConfigError, match="table_code"):
-        HaDMCConfig(table_code="gray")
-    out = tmp_path / "run"
-    with pytest.raises(ConfigError, match="kappa1"):
-        train_hadmc("SA4", budget_config("smoke", 200, table_code="binary", kappa1=3), 0, out)
-    assert not out.exists()  # refused before anything is written
 
 
 def test_losses_match_hand_computation() -> None:
@@ -220,16 +163,10 @@ def test_random_transitions_are_valid_uniform_actions() -> None:
             break
 
 
-@pytest.mark.parametrize("variant", ["full", "no_ml", "frozen"])
+@pytest.mark.parametrize("variant", ["full", "no_ml"])
 def test_pretraining_learns_and_mutual_learning_moves_the_table(variant: str) -> None:
     _, data = _data()
-    frozen = variant == "frozen"  # full HaDMC with the learner option freeze_table
-    cfg = HaDMCConfig(
-        variant="full" if frozen else variant,
-        decoder_hidden=(64, 64),
-        pretrain_batch_size=256,
-        freeze_table=frozen,
-    )
+    cfg = HaDMCConfig(variant=variant, decoder_hidden=(64, 64), pretrain_batch_size=256)
     gens = make_generators(0)
     dec = build_decoder(cfg, 78, 4, gens.torch)
     table0 = dec.table.weight.detach().clone()
@@ -251,16 +188,6 @@ def test_decoder_trainer_refuses_the_aae_ablation() -> None:
         DecoderTrainer(
             build_decoder(cfg, 78, 4, torch.Generator()), cfg, torch.Generator(), torch.device("cpu")
         )
-
-
-@pytest.mark.parametrize(("actor_lr", "expected"), [(0.0, 3e-4), (1e-5, 1e-5)])
-def test_actor_lr_sets_the_actors_optimiser_only(actor_lr: float, expected: float) -> None:
-    env, _ = _data(size=10)
-    cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), lr=3e-4, actor_lr=actor_lr)
-    ranges = TimeMap.from_params(4, env.parallel.deployments[0].params)
-    agent = HaDMCAgent(cfg, 78, ranges, make_generators(1), torch.device("cpu"))
-    assert [g["lr"] for g in agent.td3.actor_opt.param_groups] == [expected]
-    assert [g["lr"] for g in agent.td3.critic_opt.param_groups] == [3e-4]
 
 
 def test_agent_actions_obey_the_mask_and_ranges() -> None:
@@ -292,7 +219,7 @@ def trained(tmp_path_factory):
 
 def test_training_writes_logs_checkpoints_and_a_policy(trained) -> None:
     out, result = trained
-    assert result.state.steps == 300 and result.state.updates == 300 - 32 + 1
+    assert result.state.steps == 900 and result.state.updates == 300 - 32 + 1
     for name in ("checkpoint.pt", "policy.pt", "policy_last.pt", "metrics.csv", "config.json"):
         assert (out / name).is_file(), name
     keys = {line.split(",")[1] for line in (out / "metrics.csv").read_text().splitlines()[1:]}
@@ -375,24 +302,16 @@ def test_cli_train_rejects_an_untrainable_competitor(tmp_path, capsys) -> None:
     assert "not trainable" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("every", [1, 3])
-def test_update_every_updates_at_the_steps_it_names(tmp_path, every: int) -> None:
-    cfg = budget_config("smoke", 300, update_every=every, eval_every=300, checkpoint_every=300)
-    state = train_hadmc("SA1", cfg, 0, tmp_path, device="cpu", progress=False).state
-    # one-step TD stores a transition per step, so the replay holds batch_size from that step on
-    assert state.updates == sum(1 for s in range(cfg.batch_size, 301) if s % every == 0)
-
-
 def test_cli_train_set_overrides_config_fields_and_names_unknown_ones(tmp_path, capsys) -> None:
     import json
 
     out = tmp_path / "run"
     argv = ["train", "HaDMC", "--scenario", "SA1", "--budget", "smoke", "--out", str(out), "--no-progress"]
-    sets = ["--set", "shield=true", "--set", "n_step=3", "--set", "reward=sparse", "--set", "hidden=[48,48]"]
+    sets = ["--set", "exploration_noise=0.2", "--set", "kappa1=4", "--set", "hidden=[48,48]"]
     assert cli.main([*argv, *sets]) == 0
     cfg = json.loads((out / "config.json").read_text())["config"]
-    assert (cfg["shield"], cfg["n_step"], cfg["reward"], cfg["hidden"]) == (True, 3, "sparse", [48, 48])
-    assert HaDMCPolicy(out / "policy.pt", "SA1").shield is not None
+    assert (cfg["exploration_noise"], cfg["kappa1"], cfg["hidden"]) == (0.2, 4, [48, 48])
+    assert HaDMCPolicy(out / "policy.pt", "SA1").actor.z_dim == 4
     other = tmp_path / "other"
     assert cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "bogus=1"]) == 2
     assert "bogus" in capsys.readouterr().err and not other.exists()  # nothing written
@@ -402,7 +321,7 @@ def test_cli_train_set_overrides_config_fields_and_names_unknown_ones(tmp_path, 
         assert f"--set {name}: {cli.OWNED_FIELDS[name]}" in capsys.readouterr().err
         assert not other.exists()
     with pytest.raises(SystemExit):
-        cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "n_step"])
+        cli.main(["train", "HaDMC", "--scenario", "SA1", "--out", str(other), "--set", "kappa1"])
     assert "FIELD=VALUE" in capsys.readouterr().err
 
 
@@ -505,218 +424,3 @@ class _Staller:
 
     def update(self, replay):
         return {}
-
-
-@pytest.mark.parametrize("as_failure", [False, True])
-def test_truncation_as_failure_changes_only_the_stored_target(tmp_path, as_failure: bool) -> None:
-    deps = load_deployments("SA1", "train")[:2]
-    env = JointEnv(deployments=deps)
-    limit = 3 * (env.n + 1)
-    replay = ReplayBuffer(200, 78, 2)
-    cfg = LoopConfig(limit, 10_000, 10_000, 10_000, truncation_as_failure=as_failure)
-    logger = RunLogger(tmp_path)
-    loop = OffPolicyLoop(
-        env, _Staller(), replay, cfg, make_generators(0), logger, deps[:1], lambda s: None, lambda s: None, 0
-    )
-    loop.run(progress=False)
-    logger.close()
-    assert len(replay) == limit and replay.done[: limit - 1].sum() == 0
-    expected = -20.0 * env.n if as_failure else 0.0  # Case C's xi3 (n - sum nu), no PoI observed
-    assert replay.done[limit - 1, 0] == float(as_failure) and replay.reward[limit - 1, 0] == expected
-    returns = [row for row in (tmp_path / "metrics.csv").read_text().splitlines() if "episodic_return" in row]
-    assert [float(r.split(",")[2]) for r in returns] == [0.0]  # what is logged is the env's reward
-    assert HaDMCConfig().truncation_as_failure is False
-    with pytest.raises(ConfigError, match="truncation_as_failure"):
-        HaDMCConfig(truncation_as_failure=1)
-
-
-class _Observer(_Staller):
-    """Observes the next PoI for tau_min at every stage until the battery gives out."""
-
-    def explore(self, obs, mask):
-        return (4, np.array([4.0], dtype=np.float32)), np.zeros(2, dtype=np.float32)
-
-
-def test_progress_reward_adds_its_share_for_every_observed_poi(tmp_path) -> None:
-    deps = load_deployments("SA1", "train")[:1]
-    env = JointEnv(deployments=deps, reward="sparse")
-    stored = {}
-    for bonus in (0.0, 0.5):
-        replay = ReplayBuffer(200, 78, 2)
-        cfg = LoopConfig(30, 10_000, 10_000, 10_000, reward_scale=1000.0, progress_reward=bonus)
-        logger = RunLogger(tmp_path / str(bonus))
-        OffPolicyLoop(
-            env, _Observer(), replay, cfg, make_generators(0), logger, deps, lambda s: None, lambda s: None, 0
-        ).run(progress=False)
-        logger.close()
-        k = len(replay)
-        stored[bonus] = (replay.reward[:k, 0].copy(), replay.next_obs[:k, 4] - replay.obs[:k, 4])
-    (plain, _), (shaped, progress) = stored[0.0], stored[0.5]
-    observed = progress > 0  # the stage raised obs[4] = done / n (also the one that then strands)
-    assert observed.sum() >= 3 and np.allclose(progress[observed], 1.0 / env.n)
-    assert np.allclose(shaped - plain, np.where(observed, 0.5 / env.n, 0.0))
-    with pytest.raises(ConfigError, match="progress_reward"):
-        HaDMCConfig(progress_reward=-1.0)
-    with pytest.raises(ConfigError, match="progress_reward"):
-        LoopConfig(10, 1, 1, 1, progress_reward=float("nan"))
-
-
-class _Greedy(_Staller):
-    """GRD's moves on the loop's own env (it reads the env's state), as joint actions."""
-
-    def __init__(self, env: JointEnv) -> None:
-        self.env = env
-
-    def explore(self, obs, mask):
-        sim = self.env.sim
-        a, ck, full = grd_decision(sim)
-        if a == 1:
-            t = sim.tau_max[sim.done] if sim.done < sim.n else 0.0
-        else:
-            t = (sim.capacity - max(sim.energy - sim.gamma_f * sim.t_drone[sim.pos][ck], 0.0)) / sim.gamma_c
-        return (sim.m * a + ck, np.array([t if full or a == 1 else 0.0], dtype=np.float32)), np.zeros(
-            2, np.float32
-        )
-
-
-@pytest.mark.parametrize("gamma", [1.0, 0.9])
-def test_potential_shaping_pays_the_change_of_the_objective_so_far(tmp_path, gamma: float) -> None:
-    deps = load_deployments("SA1", "train")[:1]
-    env = JointEnv(deployments=deps, reward="sparse")
-    # the potentials u/t after each GRD stage, from a simulator of its own
-    sim, phis = Simulator(deps[0]), [0.0]
-    while not sim.finished:
-        a, ck, full = grd_decision(sim)
-        t = sim.tau_max[sim.done] if a == 1 and sim.done < sim.n else 0.0
-        if a == 0 and full:
-            t = (sim.capacity - max(sim.energy - sim.gamma_f * sim.t_drone[sim.pos][ck], 0.0)) / sim.gamma_c
-        sim.step(a, t, ck, t)
-        phis.append(sim.utility / sim.t_d)
-    objective = phis[-1]  # u(E) / t(E), what the sparse reward pays at the end
-    assert sim.success and objective > 0 and len(phis) > 5
-    replay = ReplayBuffer(200, 78, 2)
-    cfg = LoopConfig(
-        len(phis) - 1, 10_000, 10_000, 10_000, potential_shaping=True, gamma=gamma, reward_scale=10.0
-    )
-    logger = RunLogger(tmp_path)
-    OffPolicyLoop(
-        env, _Greedy(env), replay, cfg, make_generators(0), logger, deps, lambda s: None, lambda s: None, 0
-    ).run(progress=False)
-    logger.close()
-    k = len(replay)
-    assert k == len(phis) - 1 and replay.done[k - 1, 0] == 1.0
-    after = np.array(phis[1:-1] + [0.0])  # Phi = 0 at the terminal state
-    expected = 10.0 * (gamma * after - np.array(phis[:-1]) + np.eye(k)[k - 1] * objective)
-    assert np.allclose(replay.reward[:k, 0], expected, rtol=1e-5, atol=1e-9)
-    if gamma == 1.0:  # undiscounted, the shaped rewards telescope to the objective
-        assert replay.reward[:k, 0].sum() == pytest.approx(10.0 * objective, rel=1e-5)
-    assert HaDMCConfig().potential_shaping is False
-    with pytest.raises(ConfigError, match="potential_shaping"):
-        HaDMCConfig(potential_shaping=1)
-    with pytest.raises(ConfigError, match="potential_shaping"):
-        LoopConfig(10, 1, 1, 1, potential_shaping="yes")
-
-
-@pytest.mark.parametrize("reward", ["paper", "sparse"])
-def test_reward_scale_multiplies_what_is_stored_and_sparse_truncation_costs_nothing(tmp_path, reward) -> None:
-    deps = load_deployments("SA1", "train")[:2]
-    env = JointEnv(deployments=deps, reward=reward)
-    limit = 3 * (env.n + 1)
-    stored = {}
-    for scale in (1.0, 1000.0):
-        replay = ReplayBuffer(200, 78, 2)
-        cfg = LoopConfig(limit, 10_000, 10_000, 10_000, truncation_as_failure=True, reward_scale=scale)
-        logger = RunLogger(tmp_path / str(scale))
-        loop = OffPolicyLoop(
-            env,
-            _Staller(),
-            replay,
-            cfg,
-            make_generators(0),
-            logger,
-            deps[:1],
-            lambda s: None,
-            lambda s: None,
-            0,
-        )
-        loop.run(progress=False)
-        logger.close()
-        stored[scale] = replay.reward[:limit, 0].copy()
-    # the sparse reward's failure is worth 0, so its truncation is stored as 0 (and no bootstrap)
-    last = -20.0 * env.n if reward == "paper" else 0.0
-    assert stored[1.0][-1] == last and np.array_equal(stored[1000.0], 1000.0 * stored[1.0])
-    assert HaDMCConfig().reward_scale == 1.0
-    for bad in (0, -1.0, float("inf"), True, "1"):
-        with pytest.raises(ConfigError, match="reward_scale"):
-            HaDMCConfig(reward_scale=bad)
-        with pytest.raises(ConfigError, match="reward_scale"):
-            LoopConfig(10, 1, 1, 1, reward_scale=bad)
-
-
-def test_mask_idle_rendezvous_forbids_charging_where_the_drone_already_is() -> None:
-    env = JointEnv(deployments=load_deployments("SA1", "train")[:1])
-    obs, info = env.reset(seed=0)
-    full = np.ones(8, dtype=np.int8)
-    assert np.array_equal(forbid_idle_rendezvous(obs, full, 4), [0, 1, 1, 1, 1, 1, 1, 1])  # at c0
-    obs, _, _, _, info = env.step((3, np.array([0.0], dtype=np.float32)))  # to c3, charged 0
-    assert env.sim.pos == 3 and env.sim.energy < 60.0
-    assert np.array_equal(forbid_idle_rendezvous(obs, info["action_mask"], 4), [1, 1, 1, 0, 1, 1, 1, 1])
-    obs, _, _, _, info = env.step((3, np.array([10.0], dtype=np.float32)))  # unrefined: charges in place
-    assert env.sim.pos == 3 and env.sim.energy == 60.0
-    assert np.array_equal(forbid_idle_rendezvous(obs, info["action_mask"], 4), [1, 1, 1, 0, 1, 1, 1, 1])
-    only_here = np.zeros(8, dtype=np.int8)
-    only_here[3] = 1
-    assert np.array_equal(forbid_idle_rendezvous(obs, only_here, 4), only_here)  # never empties the mask
-    obs, _, _, _, info = env.step((4 + 1, np.array([8.0], dtype=np.float32)))  # observe p1
-    assert env.sim.pos == 4 and env.sim.energy < 60.0
-    assert np.array_equal(forbid_idle_rendezvous(obs, info["action_mask"], 4), info["action_mask"])
-    # the agent decodes with it only when asked: a latent on row 3 of the table, at c3
-    env.reset(seed=0)
-    obs, info = env.step((3, np.array([10.0], dtype=np.float32)))[::4]
-    ranges = TimeMap.from_params(4, env.parallel.deployments[0].params)
-    for on in (False, True):
-        cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), mask_idle_rendezvous=on)
-        agent = HaDMCAgent(cfg, 78, ranges, make_generators(0), torch.device("cpu"))
-        latent = np.zeros(cfg.kappa1 + cfg.x_dim, dtype=np.float32)
-        latent[: cfg.kappa1] = agent.decoder.table.codes()[3].detach().numpy()
-        a_dis, _ = agent.to_env_action(latent, info["action_mask"], obs)
-        assert (a_dis != 3) if on else (a_dis == 3)
-    with pytest.raises(ConfigError, match="mask_idle_rendezvous"):
-        HaDMCConfig(mask_idle_rendezvous="yes")
-
-
-def test_random_action_prob_explores_every_allowed_action_and_stores_its_latent() -> None:
-    env = JointEnv(deployments=load_deployments("SA1", "train")[:3])
-    ranges = TimeMap.from_params(4, env.parallel.deployments[0].params)
-    cfg = HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32), random_action_prob=1.0, exploration_noise=0.0)
-    agent = HaDMCAgent(cfg, 78, ranges, make_generators(0), torch.device("cpu"))
-    codes = agent.decoder.codes_np()
-    obs, info = env.reset(seed=0)
-    seen = set()
-    for _ in range(300):
-        (a_dis, t), latent = agent.explore(obs, info["action_mask"])
-        assert info["action_mask"][a_dis] == 1
-        assert nearest_action(latent[:6].astype(np.float64), codes, info["action_mask"]) == a_dis
-        seen.add(a_dis)
-        obs, _, term, trunc, info = env.step((a_dis, t))
-        if term or trunc:
-            obs, info = env.reset()
-    assert seen == set(range(8))
-    default = HaDMCAgent(
-        HaDMCConfig(hidden=(32, 32), decoder_hidden=(32, 32)),
-        78,
-        ranges,
-        make_generators(0),
-        torch.device("cpu"),
-    )
-    assert default.cfg.random_action_prob == 0.0
-    obs, info = env.reset(seed=0)
-    before = default.gens.numpy.bit_generator.state
-    default.explore(obs, info["action_mask"])
-    fresh = np.random.default_rng()
-    fresh.bit_generator.state = before
-    fresh.normal(0.0, 0.1, size=20)  # the paper's exploration draws exactly its noise and nothing else
-    assert default.gens.numpy.bit_generator.state == fresh.bit_generator.state
-    for bad in (-0.1, 1.5, True, "0.2", float("nan")):
-        with pytest.raises(ConfigError, match="random_action_prob"):
-            HaDMCConfig(random_action_prob=bad)

@@ -12,11 +12,10 @@ from baselines.common.checkpoint import load_checkpoint, save_checkpoint
 from baselines.common.device import select_device
 from baselines.common.logger import RunLogger
 from baselines.common.networks import TwinCritic, kaiming_init, mlp
-from baselines.common.replay import NStepWriter, ReplayBuffer
+from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import make_generators
 from baselines.common.td3 import TD3, TD3Hyperparameters, soft_update
 from drone_charger_marl.errors import CheckpointError, ConfigError
-from hadmc.networks import LatentActor
 
 torch.set_num_threads(1)  # as in training: tiny networks are slower with threads on a shared 2-core machine
 
@@ -35,38 +34,6 @@ def test_replay_ring_buffer_overwrites_oldest_and_round_trips() -> None:
     other = ReplayBuffer(3, 2, 1)
     other.load_state_dict(buf.state_dict())
     assert np.array_equal(other.obs, buf.obs) and other.pos == buf.pos and len(other) == 3
-
-
-def test_n_step_writer_folds_rewards_and_discounts_so_one_step_td_reads_n_step_targets() -> None:
-    gamma = 0.9
-    replay = ReplayBuffer(20, 1, 1)
-    writer = NStepWriter(replay, 3, gamma)
-    rewards = [1.0, 2.0, 3.0, 4.0, 5.0]
-    for t, r in enumerate(rewards):  # an episode of 5 stages that terminates
-        last = t == len(rewards) - 1
-        writer.add(np.array([t]), np.array([t]), r, np.array([t + 1]), last, last)
-    assert len(replay) == 5 and not writer.pending
-    expected_return = [
-        1 + 0.9 * 2 + 0.81 * 3,
-        2 + 0.9 * 3 + 0.81 * 4,
-        3 + 0.9 * 4 + 0.81 * 5,
-        4 + 0.9 * 5,
-        5.0,
-    ]
-    assert np.allclose(replay.reward[:5, 0], expected_return)
-    assert replay.next_obs[:5, 0].tolist() == [3, 4, 5, 5, 5]
-    # gamma (1 - d) is gamma^3 for full windows, and 0 once the window reaches the termination
-    assert np.allclose(gamma * (1 - replay.done[:5, 0]), [gamma**3, gamma**3, 0, 0, 0])
-    writer.add(np.array([9]), np.array([9]), 1.0, np.array([10]), False, True)  # a truncation: bootstraps
-    assert replay.done[5, 0] == 0.0 and replay.reward[5, 0] == 1.0
-    one = ReplayBuffer(5, 1, 1)
-    single = NStepWriter(one, 1, gamma)
-    single.add(np.array([0]), np.array([0]), 2.0, np.array([1]), False, False)
-    single.add(np.array([1]), np.array([1]), 3.0, np.array([2]), True, True)
-    assert one.reward[:2, 0].tolist() == [2.0, 3.0] and one.done[:2, 0].tolist() == [0.0, 1.0]  # plain TD
-    for bad in (0, 1.5, True):
-        with pytest.raises(ConfigError, match="n_step"):
-            NStepWriter(one, bad, gamma)  # type: ignore[arg-type]
 
 
 @pytest.mark.parametrize("capacity", [0, -1, 2.5, True])
@@ -204,39 +171,6 @@ def test_td3_critic_learns_the_terminal_reward() -> None:
     assert float((q1 - 2.5).abs().max()) < 0.1 and float((q2 - 2.5).abs().max()) < 0.1
 
 
-@pytest.mark.parametrize("penalty", [0.0, 0.1])
-def test_pretanh_penalty_brings_a_saturated_actor_back_where_the_critic_moves_it(penalty: float) -> None:
-    """An actor stuck far out on tanh's tail: its gradient through the critic vanishes, so plain TD3
-    leaves it there; the penalty pulls its pre-activations back."""
-    gen = torch.Generator().manual_seed(0)
-    actor = LatentActor(3, 1, 1, (16,))
-    kaiming_init(actor, gen)
-    with torch.no_grad():
-        actor.z_head.bias.fill_(12.0)
-        actor.x_head.bias.fill_(-12.0)
-    critic = TwinCritic(3, 2, (16,))
-    kaiming_init(critic, gen)
-    hp = TD3Hyperparameters(1e-2, 1e-3, 0.9, 5e-3, 1, 0.2, 0.5, pretanh_penalty=penalty)
-    td3 = TD3(actor, critic, hp, gen, torch.device("cpu"))
-    batch = _batch()
-    before = actor.pre_tanh(batch["obs"]).abs().mean().item()
-    for _ in range(300):
-        td3.update(batch)
-    after = actor.pre_tanh(batch["obs"]).abs().mean().item()
-    assert torch.equal(actor(batch["obs"]), torch.tanh(actor.pre_tanh(batch["obs"])))
-    if penalty:
-        assert after < 0.5 * before
-    else:
-        assert after > 0.9 * before
-
-
-def test_pretanh_penalty_needs_an_actor_that_exposes_it() -> None:
-    hp = TD3Hyperparameters(1e-3, 1e-3, 0.9, 5e-3, 1, 0.2, 0.5, pretanh_penalty=0.1)
-    actor = torch.nn.Sequential(mlp(3, 2, (16,)), torch.nn.Tanh())
-    with pytest.raises(ConfigError, match=r"pretanh_penalty \(0.1\) needs an actor with pre_tanh"):
-        TD3(actor, TwinCritic(3, 2, (16,)), hp, torch.Generator(), torch.device("cpu"))
-
-
 def test_soft_update_interpolates() -> None:
     a, b = torch.nn.Linear(2, 2), torch.nn.Linear(2, 2)
     expected = [0.75 * pa + 0.25 * pb for pa, pb in zip(a.parameters(), b.parameters(), strict=True)]
@@ -246,7 +180,7 @@ def test_soft_update_interpolates() -> None:
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("gamma", 0.0), ("tau", 1.5), ("policy_delay", 0), ("target_noise", -1.0), ("pretanh_penalty", -0.1)],
+    [("gamma", 0.0), ("tau", 1.5), ("policy_delay", 0), ("target_noise", -1.0)],
 )
 def test_td3_hyperparameters_validated(field: str, value: float) -> None:
     kwargs = dict(

@@ -8,7 +8,6 @@ weights of an uninterrupted run (checkpoints fall between episodes and hold ever
 from __future__ import annotations
 
 import csv
-import json
 import os
 import signal
 import subprocess
@@ -53,19 +52,16 @@ def _checkpoint_step(path) -> int:  # noqa: ANN001
     return int(load_checkpoint(path, (RUN_KIND,))["loop"]["counters"]["steps"])
 
 
-FEATURES = {"decision_features": True, "lookahead_features": True, "canonical_order": True}
-"""Options under which the run's replay is a FeatureReplayBuffer (features recomputed on resume)."""
-
-
-@pytest.mark.parametrize("options", [{}, FEATURES], ids=["plain-replay", "feature-replay"])
-def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, options) -> None:  # noqa: ANN001
+@pytest.mark.parametrize("past_first", [False, True], ids=["first-checkpoint", "later-checkpoint"])
+def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, past_first: bool) -> None:
     out = tmp_path / "run"
     ckpt = out / "checkpoint.pt"
-    sets = [arg for k, v in options.items() for arg in ("--set", f"{k}={json.dumps(v)}")]
-    proc = subprocess.Popen(_train_cmd(str(out), *sets), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    first = budget_config("smoke", get_budget("smoke").env_steps).pretrain_buffer_size
+    proc = subprocess.Popen(_train_cmd(str(out)), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 90
-        while not (ckpt.exists() and _checkpoint_step(ckpt) > 0):
+        # the first checkpoint is written right after pre-training, at step R_pi's size
+        while not (ckpt.exists() and _checkpoint_step(ckpt) > (first if past_first else 0)):
             if proc.poll() is not None:
                 raise AssertionError(
                     f"training ended before it could be killed:\n{proc.stdout.read().decode()}"
@@ -84,9 +80,7 @@ def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, opti
     total = get_budget("smoke").env_steps
     assert 0 < killed_at < total, "the kill must land mid-run"
 
-    done = subprocess.run(
-        _train_cmd(str(out), "--resume", *sets), capture_output=True, text=True, timeout=120
-    )
+    done = subprocess.run(_train_cmd(str(out), "--resume"), capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stdout + done.stderr
     assert _checkpoint_step(ckpt) == total
     rows = list(csv.reader(open(out / "metrics.csv")))[1:]
@@ -95,7 +89,7 @@ def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, opti
     assert steps[-1] == total or steps[-1] > killed_at
 
     reference = train_hadmc(
-        "SA1", budget_config("smoke", total, **options), 0, tmp_path / "ref", device="cpu", progress=False
+        "SA1", budget_config("smoke", total), 0, tmp_path / "ref", device="cpu", progress=False
     )
     ours = HaDMCPolicy(out / "policy_last.pt").actor.state_dict()
     theirs = HaDMCPolicy(reference.policy_path.with_name("policy_last.pt")).actor.state_dict()

@@ -5,11 +5,6 @@ latent vectors z and x concatenated). Per ``update``: one critic step on the cli
 double-Q target with clipped Gaussian target-policy smoothing; every ``policy_delay``
 critic steps, one actor step and a soft update of all three target networks. Adam runs fused
 (one kernel for all parameters; several times faster than the per-tensor loop on CPU).
-
-With a batch of demonstrations besides the replay's (``update(batch, demo)``), the critic
-learns from both (DDPGfD, Vecerik et al. 2017) and the actor's loss is TD3+BC's (Fujimoto and
-Gu, 2021): -lambda Q(s, pi(s)) over both plus the squared error of pi to the demonstrated
-actions, lambda = bc_alpha / mean |Q|.
 """
 
 from __future__ import annotations
@@ -46,13 +41,6 @@ class TD3Hyperparameters:
     """Std of the Gaussian noise added to the target actor's action."""
     target_noise_clip: float
     """That noise is clipped to [-clip, clip] before it is added."""
-    bc_alpha: float = 2.5
-    """TD3+BC's alpha, used only when ``update`` gets demonstrations: the Q term's weight relative
-    to the behaviour-cloning term, after Q is normalised by its mean magnitude (larger: less cloning)."""
-    pretanh_penalty: float = 0.0
-    """Weight of mean(pre^2) in the actor's loss, pre = the actor's outputs before tanh (the actor
-    must have ``pre_tanh(obs)``): keeps them off tanh's flat tails, where the critic's gradient no
-    longer moves the actor. 0: TD3's loss."""
 
     def __post_init__(self) -> None:
         for name in ("actor_lr", "critic_lr", "tau"):
@@ -61,15 +49,13 @@ class TD3Hyperparameters:
                 raise ConfigError(f"{name} ({value!r}) must be in (0, 1].")
         if not 0 < self.gamma <= 1:
             raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
-        if not self.pretanh_penalty >= 0:
-            raise ConfigError(f"pretanh_penalty ({self.pretanh_penalty!r}) must be >= 0.")
         if (
             isinstance(self.policy_delay, bool)
             or not isinstance(self.policy_delay, int)
             or self.policy_delay < 1
         ):
             raise ConfigError(f"policy_delay ({self.policy_delay!r}) must be an integer >= 1.")
-        for name in ("target_noise", "target_noise_clip", "bc_alpha"):
+        for name in ("target_noise", "target_noise_clip"):
             if getattr(self, name) < 0:
                 raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
 
@@ -85,11 +71,6 @@ class TD3:
         generator: torch.Generator,
         device: torch.device,
     ) -> None:
-        if hp.pretanh_penalty > 0 and not hasattr(actor, "pre_tanh"):
-            raise ConfigError(
-                f"pretanh_penalty ({hp.pretanh_penalty!r}) needs an actor with pre_tanh(obs); "
-                f"{type(actor).__name__} has none."
-            )
         self.hp = hp
         self.device = device
         self.generator = generator
@@ -101,25 +82,13 @@ class TD3:
         self.critic_opt = torch.optim.Adam(self.critic.parameters(), lr=hp.critic_lr, fused=True)
         self.critic_updates = 0
         self.last_actor_loss = float("nan")
-        self.last_bc_loss = float("nan")
 
     def _target_noise(self, like: torch.Tensor) -> torch.Tensor:
         noise = torch.randn(like.shape, generator=self.generator).to(self.device) * self.hp.target_noise
         return noise.clamp(-self.hp.target_noise_clip, self.hp.target_noise_clip)
 
-    def update(
-        self,
-        batch: dict[str, torch.Tensor],
-        demo: dict[str, torch.Tensor] | None = None,
-        clone: dict[str, torch.Tensor] | None = None,
-    ) -> dict[str, float]:
-        """One critic step (and an actor step every ``policy_delay``); losses under ``losses/``.
-
-        ``demo``: a batch of demonstrated transitions (same keys), or None for plain TD3.
-        ``clone``: with ``demo``, more (``obs``, ``action``) pairs for the cloning term only (states
-        the learner itself visited, labelled with the demonstrator's action: DAgger's data)."""
-        if demo is not None:
-            batch = {k: torch.cat([v, demo[k]]) for k, v in batch.items()}
+    def update(self, batch: dict[str, torch.Tensor]) -> dict[str, float]:
+        """One critic step (and an actor step every ``policy_delay``); losses under ``losses/``."""
         obs, action, next_obs = batch["obs"], batch["action"], batch["next_obs"]
         with torch.no_grad():
             next_action = self.actor_target(next_obs)
@@ -135,7 +104,7 @@ class TD3:
         out = {"losses/critic": critic_loss.item(), "losses/q1_mean": q1.mean().item()}
         if self.critic_updates % self.hp.policy_delay == 0:
             with frozen(self.critic):  # the actor's loss moves the actor only: no critic gradients
-                actor_loss = self._actor_loss(obs, action, demo, clone)
+                actor_loss = -self.critic.q1_value(obs, self.actor(obs)).mean()
                 self.actor_opt.zero_grad(set_to_none=True)
                 actor_loss.backward()
             self.actor_opt.step()
@@ -143,35 +112,7 @@ class TD3:
             soft_update(self.actor_target, self.actor, self.hp.tau)
             soft_update(self.critic_target, self.critic, self.hp.tau)
         out["losses/actor"] = self.last_actor_loss
-        if demo is not None:
-            out["losses/behaviour_cloning"] = self.last_bc_loss
         return out
-
-    def _actor_loss(
-        self,
-        obs: torch.Tensor,
-        action: torch.Tensor,
-        demo: dict[str, torch.Tensor] | None,
-        clone: dict[str, torch.Tensor] | None,
-    ) -> torch.Tensor:
-        """-Q1(s, pi(s)), or TD3+BC's loss with demonstrations, plus any pre-tanh penalty."""
-        if self.hp.pretanh_penalty > 0:
-            pre = self.actor.pre_tanh(obs)
-            pi, penalty = torch.tanh(pre), self.hp.pretanh_penalty * pre.pow(2).mean()
-        else:
-            pi, penalty = self.actor(obs), 0.0
-        q = self.critic.q1_value(obs, pi)
-        if demo is None:
-            return -q.mean() + penalty
-        n_demo = demo["obs"].shape[0]
-        cloned, wanted = pi[-n_demo:], action[-n_demo:]
-        if clone is not None:
-            cloned = torch.cat([cloned, self.actor(clone["obs"])])
-            wanted = torch.cat([wanted, clone["action"]])
-        bc = F.mse_loss(cloned, wanted)
-        lam = self.hp.bc_alpha / q.abs().mean().detach().clamp_min(1e-6)
-        self.last_bc_loss = bc.item()
-        return -lam * q.mean() + bc + penalty
 
     def state_dict(self) -> dict[str, Any]:
         return {
@@ -183,7 +124,6 @@ class TD3:
             "critic_opt": self.critic_opt.state_dict(),
             "critic_updates": self.critic_updates,
             "last_actor_loss": self.last_actor_loss,
-            "last_bc_loss": self.last_bc_loss,
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -195,7 +135,6 @@ class TD3:
         self.critic_opt.load_state_dict(state["critic_opt"])
         self.critic_updates = int(state["critic_updates"])
         self.last_actor_loss = float(state["last_actor_loss"])
-        self.last_bc_loss = float(state.get("last_bc_loss", float("nan")))  # absent before demonstrations
 
 
 @contextlib.contextmanager
