@@ -51,7 +51,7 @@ def main() -> None:
         )
         dt = time.perf_counter() - t0
         policy = comp.make_policy(args.scenario, str(ckpt))
-        ms = [run_episode(policy, d).metrics for d in tests]
+        ms = [run_episode(policy, d, observation_only=comp.observation_only).metrics for d in tests]
         row = {
             "name": name,
             "steps": int(steps),

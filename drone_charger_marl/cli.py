@@ -113,7 +113,10 @@ def cmd_render(args: argparse.Namespace) -> int:
 
     d = get_deployment(args.deployment)
     env = DroneChargerParallelEnv(deployment=d)
-    rec = run_episode(get_competitor(args.competitor).policy(d.scenario, args.checkpoint), d, env=env)
+    comp = get_competitor(args.competitor)
+    rec = run_episode(
+        comp.policy(d.scenario, args.checkpoint), d, env=env, observation_only=comp.observation_only
+    )
     save_map_png(env.sim, args.out, title=f"{d.id} - {args.competitor}")
     print(
         f"{args.competitor} on {d.id}: objective {rec.metrics['objective']:.6f}, "

@@ -1,4 +1,4 @@
-"""The benchmark's exceptions: one place, each a ValueError/TypeError subclass.
+"""The benchmark's exceptions: one place, each a ValueError/TypeError/AttributeError subclass.
 
 Messages name the argument, the value and what is allowed.
 """
@@ -43,3 +43,9 @@ class CheckpointError(DroneChargerError, ValueError):
 
 class CompetitorPluginError(DroneChargerError, TypeError):
     """An entry point of the ``drone_charger_marl.competitors`` group does not give a Competitor."""
+
+
+class KnowledgeError(DroneChargerError, AttributeError):
+    """A policy read what its competitor's declared knowledge class does not allow (e.g. the
+    simulator under knowledge ``"none"``). An ``AttributeError``, so that ``hasattr`` and
+    ``getattr(obj, name, default)`` treat the withheld attribute as absent."""

@@ -8,7 +8,8 @@ The vocabulary of the verdicts is ``DEFINITIONS`` (printed in the report).
 from __future__ import annotations
 
 import dataclasses
-from collections.abc import Callable, Sequence
+import json
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
@@ -32,10 +33,10 @@ DEFINITIONS = """\
   deployments of a scenario, on the deployments all of those completed; a scenario without two
   such competitors (one of them the claim's) is not compared, and counts as unmeasured.
 
-A claim about a competitor that was not run is ``inconclusive``. Competitors are compared as
-registered: at the ``cpu`` budget HaDMC trains with its ``cpu`` recipe and the two ablations with
-the plain preset (docs/hadmc.md, "Budgets"), so there the ablation claims compare two recipes and
-do not isolate the part an ablation removes.
+A claim about a competitor that was not run is ``inconclusive``. An ablation claim compares two
+sides that must differ in the ablated part only: when their versions, budgets or training
+configs (read from the cells' ``config.json``) differ in anything else, or a side's config is
+unknown, its verdict is ``inconclusive (confounded)`` and the measured column names the difference.
 """
 
 LEARNS_AT = 0.1
@@ -44,6 +45,8 @@ MOST, ALMOST_ALL = 5, 7
 MIN_COMPLETED = 10
 """Time claims compare competitors on at least this many deployments that all of them completed."""
 HOLDS, FAILS, UNSURE = "holds", "does not hold", "inconclusive"
+CONFOUNDED = "inconclusive (confounded)"
+"""The verdict of a comparison whose two sides differ in more than the claim's variable."""
 PAPER_FOUR = ("HaDMC", "HaDMC-AAE", "HaDMC-ML", "GRD")
 """The competitors the paper compares on objective, completion time and time assignment."""
 
@@ -63,12 +66,42 @@ class Evidence:
     """Per-competitor (seeds x deployments) matrices of the stored episodes, by scenario."""
 
     def __init__(
-        self, cells: Cells, optimum: Callable[[str], float | None], *, n_boot: int, seed: int
+        self,
+        cells: Cells,
+        optimum: Callable[[str], float | None],
+        *,
+        n_boot: int,
+        seed: int,
+        configs: Mapping[str, Sequence[dict[str, Any]]] | None = None,
     ) -> None:
         self.by_name = {key[0]: c for key, c in cells.items()}
+        self.keys = {key[0]: key for key in cells}
         self.optimum = optimum
         self.n_boot = n_boot
         self.seed = seed
+        self.configs = configs
+
+    def confounds(self, a: str, b: str, variable: str) -> list[str]:
+        """How ``a`` and ``b`` differ beyond ``variable`` (their training config field): version,
+        budget, and every other config field whose values differ (or an unknown config)."""
+        (_, va, ba), (_, vb, bb) = self.keys[a], self.keys[b]
+        out = [f"version {va} vs {vb}"] if va != vb else []
+        out += [f"budget {ba} vs {bb}"] if ba != bb else []
+        if self.configs is None:
+            return out
+        ca, cb = self.configs.get(a) or [], self.configs.get(b) or []
+        for name, c in ((a, ca), (b, cb)):
+            if not c:
+                out.append(f"{name}'s training config is unknown")
+        if not (ca and cb):
+            return out
+        fields = sorted(({k for c in ca for k in c} | {k for c in cb for k in c}) - {variable})
+        for k in fields:
+            values_a = sorted({json.dumps(c.get(k), sort_keys=True) for c in ca})
+            values_b = sorted({json.dumps(c.get(k), sort_keys=True) for c in cb})
+            if values_a != values_b:
+                out.append(f"{k} {'/'.join(values_a)} vs {'/'.join(values_b)}")
+        return out
 
     def has(self, *names: str) -> bool:
         return all(n in self.by_name for n in names)
@@ -206,9 +239,25 @@ def _hyar_claim(ev: Evidence) -> Claim:
     return Claim(text, measured, verdict)
 
 
-def _beats_claim(ev: Evidence, a: str, b: str, text: str, need: int = MOST) -> Claim:
+def _confounded(ev: Evidence, a: str, b: str, variable: str | None, text: str) -> Claim | None:
+    """The claim's verdict when ``a`` and ``b`` differ beyond ``variable``; None when they do not
+    (or when the claim compares whole methods, ``variable`` None)."""
+    diff = ev.confounds(a, b, variable) if variable is not None else []
+    if not diff:
+        return None
+    return Claim(text, f"{a} and {b} differ beyond {variable}: {'; '.join(diff)}", CONFOUNDED)
+
+
+def _beats_claim(
+    ev: Evidence, a: str, b: str, text: str, need: int = MOST, variable: str | None = None
+) -> Claim:
+    """``a`` beats ``b`` on at least ``need`` scenarios; ``variable``: the one config field an
+    ablation pair may differ in (None: two different methods)."""
     if not ev.has(a, b):
         return _missing(text, [n for n in (a, b) if not ev.has(n)])
+    confounded = _confounded(ev, a, b, variable, text)
+    if confounded is not None:
+        return confounded
     res = ev.compare(a, b)
     wins = [s for s, (v, _) in res.items() if v == "beats"]
     losses = [s for s, (v, _) in res.items() if v == "loses"]
@@ -224,6 +273,9 @@ def _ml_claim(ev: Evidence) -> Claim:
     text = "HaDMC-ML performs better than HaDMC only on SA1 and SA3"
     if not ev.has("HaDMC", "HaDMC-ML"):
         return _missing(text, [n for n in ("HaDMC", "HaDMC-ML") if not ev.has(n)])
+    confounded = _confounded(ev, "HaDMC-ML", "HaDMC", "variant", text)
+    if confounded is not None:
+        return confounded
     res = ev.compare("HaDMC-ML", "HaDMC")
     wins = {s for s, (v, _) in res.items() if v == "beats"}
     detail = "; ".join(f"{s} {_ci(ci, 6)}" for s, (_, ci) in res.items())
@@ -271,10 +323,18 @@ def _extreme_claim(ev: Evidence, name: str, field: str, largest: bool, text: str
 
 
 def evaluate_claims(
-    cells: Cells, optimum: Callable[[str], float | None], *, n_boot: int = 2000, seed: int = 0
+    cells: Cells,
+    optimum: Callable[[str], float | None],
+    *,
+    n_boot: int = 2000,
+    seed: int = 0,
+    configs: Mapping[str, Sequence[dict[str, Any]]] | None = None,
 ) -> list[Claim]:
-    """Every claim of the paper's "Result Analysis", measured on ``cells`` (one budget)."""
-    ev = Evidence(cells, optimum, n_boot=n_boot, seed=seed)
+    """Every claim of the paper's "Result Analysis", measured on ``cells`` (one budget).
+
+    ``configs``: competitor -> the training configs of its cells, which the ablation claims check
+    (None: not checked, only versions and budgets are)."""
+    ev = Evidence(cells, optimum, n_boot=n_boot, seed=seed, configs=configs)
     return [
         _fails_claim(ev, "DQN", "DQN almost fails in all scenarios", ALMOST_ALL),
         _fails_claim(ev, "TD3", "TD3 does not converge (fails in almost all scenarios)", ALMOST_ALL),
@@ -284,7 +344,11 @@ def evaluate_claims(
         _beats_claim(ev, "HaDMC-AAE", "GRD", "HaDMC-AAE beats GRD on objective in most scenarios"),
         _beats_claim(ev, "HaDMC-ML", "GRD", "HaDMC-ML beats GRD on objective in most scenarios"),
         _beats_claim(
-            ev, "HaDMC", "HaDMC-AAE", "HaDMC-AAE does not perform as well as HaDMC in most scenarios"
+            ev,
+            "HaDMC",
+            "HaDMC-AAE",
+            "HaDMC-AAE does not perform as well as HaDMC in most scenarios",
+            variable="variant",
         ),
         _ml_claim(ev),
         _extreme_claim(ev, "GRD", "total_time", True, "GRD almost always takes the longest time", ALMOST_ALL),

@@ -73,7 +73,8 @@ def submit_file(store: Store, path: str) -> tuple[bool, str]:
         return False, f"refused {path}: {str(e).removeprefix(f'{path}: ')}"
     objs = [e.metrics["objective"] for e in v.episodes]
     return True, (
-        f"accepted {path} as #{sub_id}: {v.competitor} {v.version} ({v.kind}), seed {v.seed}, "
+        f"accepted {path} as #{sub_id}: {v.competitor} {v.version} ({v.kind}, knowledge {v.knowledge}), "
+        f"seed {v.seed}, "
         f"{len(v.scenarios)} scenario(s), {len(objs)} episodes replayed, mean objective {sum(objs) / len(objs):.6f}"
     )
 

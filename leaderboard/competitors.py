@@ -4,6 +4,10 @@ Every competitor shares one small interface (``Competitor``); the leaderboard de
 nothing else. Another package adds a competitor without forking by declaring an entry point
 in the group ``drone_charger_marl.competitors`` whose object is a ``Competitor`` (or a
 zero-argument callable returning one); see docs/protocol.md.
+
+Every competitor declares the knowledge it uses (``KNOWLEDGE``); the submission carries it,
+every board shows it, and the harness enforces ``"none"`` (its policy never sees the env's
+simulator or deployment: ``drone_charger_marl.episodes.ObservationOnlyEnv``).
 """
 
 from __future__ import annotations
@@ -22,6 +26,21 @@ from drone_charger_marl.errors import CheckpointError, CompetitorPluginError, Co
 KINDS = ("oracle", "heuristic", "learned")
 """oracle: reads the whole deployment (e.g. OPT); heuristic: hand-written rules that may
 read the env state; learned: acts from observations with a trained checkpoint."""
+
+KNOWLEDGE = ("none", "features", "rules", "lookahead", "oracle")
+"""The knowledge class a competitor declares (SPEC v1.1, docs/protocol.md), least to most:
+
+- ``none``: acts and learns from the env's observations, its reward options and its action
+  masks only (any architecture, normalisation or exploration is fine; an env option that
+  exposes only the model's physical quantities is fine);
+- ``features``: inputs hand-computed from the model's physics or from a heuristic's or the
+  solver's decision or value, inside the learner;
+- ``rules``: hand-made rules choose, forbid or correct actions (a shield counts);
+- ``lookahead``: reads the simulator or the deployment beyond the observation;
+- ``oracle``: solves the deployment exactly / reads everything.
+
+``none`` is enforced: its policies are run with ``run_episode(..., observation_only=True)``.
+"""
 
 ENTRY_POINT_GROUP = "drone_charger_marl.competitors"
 
@@ -47,9 +66,8 @@ BUDGETS: dict[str, Budget] = {
     "cpu": Budget(
         "cpu",
         40_000,
-        "one scenario in <= 10 min on a 2-core CPU (HaDMC's cpu recipe, SR4, the largest: 6.1 min with one "
-        "thread, two runs at a time; 11.7 min alone on a 2-core machine about twice as slow, where SA1 "
-        "takes 8.7 min two at a time; docs/hadmc.md)",
+        "40,000 env steps in all (pre-training collection included), 1/200 of the paper's; "
+        "a HaDMC run takes minutes on one core (docs/hadmc.md, 'Budgets')",
     ),
     "paper": Budget("paper", 8_000_000, "the paper's training length (8e6 env steps)"),
 }
@@ -87,7 +105,8 @@ class Competitor:
 
     ``make_policy(scenario, checkpoint)`` returns a fresh ``Policy``. Learned competitors
     also give ``train`` and, for the scenarios where a reference checkpoint ships with
-    their package, ``reference_checkpoint(scenario) -> path or None``.
+    their package, ``reference_checkpoint(scenario) -> path or None``. ``knowledge`` (one of
+    ``KNOWLEDGE``) must be declared: a keyword field whose default ``None`` is refused.
     """
 
     name: str
@@ -97,6 +116,8 @@ class Competitor:
     description: str = ""
     train: TrainFn | None = None
     reference_checkpoint: Callable[[str], str | None] | None = None
+    knowledge: str | None = None
+    """What it uses beyond the observations: one of ``KNOWLEDGE``; required."""
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name.strip():
@@ -106,6 +127,15 @@ class Competitor:
         if not isinstance(self.version, str) or not self.version:
             raise ConfigError(
                 f"version ({self.version!r}) of competitor {self.name!r} must be a non-empty string."
+            )
+        if self.knowledge is None:
+            raise ConfigError(
+                f"competitor {self.name!r} declares no knowledge; set knowledge= to one of {list(KNOWLEDGE)} "
+                "(docs/protocol.md, 'Knowledge classes')."
+            )
+        if self.knowledge not in KNOWLEDGE:
+            raise ConfigError(
+                f"knowledge ({self.knowledge!r}) of competitor {self.name!r} must be one of {list(KNOWLEDGE)}."
             )
         for field in ("make_policy", "train", "reference_checkpoint"):
             value = getattr(self, field)
@@ -120,6 +150,11 @@ class Competitor:
     @property
     def is_learned(self) -> bool:
         return self.kind == "learned"
+
+    @property
+    def observation_only(self) -> bool:
+        """Knowledge ``"none"``: its policy is run on observations, infos and masks only."""
+        return self.knowledge == "none"
 
     def resolve_checkpoint(self, scenario: str, checkpoint: str | None = None) -> str | None:
         """The checkpoint to act from: ``checkpoint`` (``{scenario}`` is filled in), else the
@@ -160,12 +195,24 @@ def _grd_ed(scenario: str, checkpoint: str | None) -> Policy:
 
 
 COMPETITORS: dict[str, Competitor] = {
-    "GRD": Competitor("GRD", "heuristic", "1.0", _grd, "Greedy scheduler of the paper (SPEC 6)."),
+    "GRD": Competitor(
+        "GRD", "heuristic", "1.0", _grd, "Greedy scheduler of the paper (SPEC 6).", knowledge="rules"
+    ),
     "OPT": Competitor(
-        "OPT", "oracle", "1.0", _opt, "Certified optimum: Dinkelbach on an exact leg DP (docs/optimal.md)."
+        "OPT",
+        "oracle",
+        "1.0",
+        _opt,
+        "Certified optimum: Dinkelbach on an exact leg DP (docs/optimal.md).",
+        knowledge="oracle",
     ),
     "GRD-ED": Competitor(
-        "GRD-ED", "heuristic", "1.0", _grd_ed, "GRD's route, charger dispatched right after each charge."
+        "GRD-ED",
+        "heuristic",
+        "1.0",
+        _grd_ed,
+        "GRD's route, charger dispatched right after each charge.",
+        knowledge="rules",
     ),
 }
 
@@ -173,7 +220,7 @@ COMPETITORS: dict[str, Competitor] = {
 def _register_hadmc() -> None:
     """HaDMC and its two ablations (docs/hadmc.md); one entry per variant."""
     from hadmc.competitor import policy_factory, reference_factory, train_factory
-    from hadmc.config import VARIANT_NAMES
+    from hadmc.config import VARIANT_NAMES, VERSION
 
     descriptions = {
         "full": "HaDMC: TD3 latent policy + embedding table + AAE decoder with mutual learning (paper).",
@@ -184,11 +231,12 @@ def _register_hadmc() -> None:
         COMPETITORS[name] = Competitor(
             name,
             "learned",
-            "1.0",
+            VERSION,
             policy_factory(variant),
             descriptions[variant],
             train=train_factory(variant),
             reference_checkpoint=reference_factory(variant),
+            knowledge="none",
         )
 
 
@@ -214,6 +262,7 @@ def _register_baselines() -> None:
             DESCRIPTIONS[name],
             train=train_factory(name),
             reference_checkpoint=reference_factory(name),
+            knowledge="none",
         )
 
 
@@ -221,18 +270,27 @@ _register_baselines()
 
 
 def _plugin_competitor(ep: importlib.metadata.EntryPoint) -> Competitor:
+    where = f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r}"
     try:
         obj: Any = ep.load()
+    except ConfigError as e:  # the plugin's module builds a refused Competitor, e.g. without knowledge
+        raise CompetitorPluginError(f"{where} is refused: {e}") from e
     except Exception as e:  # a broken plugin must be named, not crash with its own traceback
-        raise CompetitorPluginError(
-            f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r} failed to load: {e}"
-        ) from e
-    if not isinstance(obj, Competitor) and callable(obj):
-        obj = obj()
+        raise CompetitorPluginError(f"{where} failed to load: {e}") from e
+    try:
+        if not isinstance(obj, Competitor) and callable(obj):
+            obj = obj()
+    except ConfigError as e:  # e.g. a Competitor built without knowledge: name the plugin
+        raise CompetitorPluginError(f"{where} is refused: {e}") from e
     if not isinstance(obj, Competitor):
         raise CompetitorPluginError(
-            f"entry point {ep.name!r} = {ep.value!r} of group {ENTRY_POINT_GROUP!r} gives "
-            f"{type(obj).__name__}; it must give a leaderboard.competitors.Competitor or a callable returning one."
+            f"{where} gives {type(obj).__name__}; it must give a leaderboard.competitors.Competitor or a "
+            "callable returning one."
+        )
+    if obj.knowledge not in KNOWLEDGE:  # built around __post_init__ (e.g. object.__setattr__)
+        raise CompetitorPluginError(
+            f"{where} is refused: competitor {obj.name!r} declares knowledge {obj.knowledge!r}; "
+            f"knowledge must be one of {list(KNOWLEDGE)}."
         )
     return obj
 

@@ -16,6 +16,7 @@ import numpy as np
 
 from drone_charger_marl.constants import SCENARIOS
 from leaderboard import scores
+from leaderboard.competitors import KNOWLEDGE
 
 RowKey = tuple[str, str, str | None]
 """(competitor, version, budget)."""
@@ -31,6 +32,9 @@ class LeaderboardRow:
     competitor: str
     version: str
     kind: str
+    knowledge: str | None
+    """The declared knowledge class (``KNOWLEDGE``); the most knowing one among the row's counted
+    submissions; None when one of them was stored before SPEC v1.1 (undeclared)."""
     budget: str | None
     seeds: tuple[int, ...]
     scenarios: tuple[str, ...]
@@ -131,6 +135,7 @@ def build_rows(
                 competitor=name,
                 version=version,
                 kind=eps[0]["kind"],
+                knowledge=row_knowledge(eps),
                 budget=budget,
                 seeds=tuple(sorted({s for s, _ in cells})),
                 scenarios=tuple(s for s in SCENARIOS if s in obj),
@@ -164,6 +169,15 @@ def build_rows(
             rank += 1
             ranked.append(dataclasses.replace(r, rank=rank))
     return ranked
+
+
+def row_knowledge(episodes: Iterable[dict[str, Any]]) -> str | None:
+    """The knowledge a row shows: the most knowing declared class among its episodes' submissions
+    (``KNOWLEDGE`` is ordered least to most), None if any of them declared none."""
+    declared = [e.get("knowledge") for e in episodes]
+    if not declared or any(k not in KNOWLEDGE for k in declared):
+        return None
+    return max(declared, key=KNOWLEDGE.index)
 
 
 def _by_deployment(cells: dict[tuple[int, str], dict[str, Any]]) -> dict[str, list[float]]:

@@ -15,6 +15,7 @@ import csv
 import dataclasses
 import datetime
 import importlib.metadata
+import json
 import pathlib
 import platform
 import subprocess
@@ -188,7 +189,11 @@ def reproduce(cfg: ReproduceConfig, *, command: str, progress: bool = True) -> R
             f"Latent-dimension study, {s.scenario} (variance of output frequencies)"
         )
     claims = (
-        claims_mod.evaluate_claims(cells, optimum or (lambda _: None), n_boot=cfg.n_boot) if cells else []
+        claims_mod.evaluate_claims(
+            cells, optimum or (lambda _: None), n_boot=cfg.n_boot, configs=_training_configs(cfg, names)
+        )
+        if cells
+        else []
     )
     claims += [_latent_claim(s) for s in latent]
     text = _report(cfg, command, names, outcomes, episodes, cells, rows, claims, figures, optimum)
@@ -249,6 +254,26 @@ def _reward_curves(
                     curve = read_curve(path)
                     if curve[0].size:
                         out.setdefault(name, {}).setdefault(s, []).append(curve)
+    return out
+
+
+def _training_configs(cfg: ReproduceConfig, names: Sequence[str]) -> dict[str, list[dict[str, Any]]]:
+    """competitor -> the training config (``config.json``'s ``config``) of each of its cells that
+    has one: what the ablation claims check for confounds."""
+    out: dict[str, list[dict[str, Any]]] = {}
+    for name in names:
+        if not get_competitor(name).is_learned:
+            continue
+        for s in cfg.scenarios:
+            for seed in cfg.seeds:
+                path = SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir) / "config.json"
+                if path.is_file():
+                    try:
+                        config = json.loads(path.read_text()).get("config")
+                    except (json.JSONDecodeError, AttributeError):
+                        config = None
+                    if isinstance(config, dict):
+                        out.setdefault(name, []).append(config)
     return out
 
 

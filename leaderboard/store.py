@@ -4,6 +4,9 @@ Every write is one ``BEGIN IMMEDIATE`` transaction, so a refused, failed or kill
 submission leaves the file exactly as it was, and concurrent submitters queue on SQLite's
 lock (``BUSY_TIMEOUT_S``) instead of corrupting it. The default file lives in the user's
 data directory; ``DCMARL_DB`` or an explicit path overrides it.
+
+The schema is versioned (``meta.schema``): the first write to a file of an older schema
+migrates it inside that write's transaction (``MIGRATIONS``); reading never writes.
 """
 
 from __future__ import annotations
@@ -23,7 +26,12 @@ import platformdirs
 from drone_charger_marl.errors import SubmissionError
 from leaderboard.verify import REQUIRED_METRICS, VerifiedSubmission
 
-SCHEMA_VERSION = "1"
+SCHEMA_VERSION = "2"
+MIGRATIONS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "1": ("2", ("ALTER TABLE submissions ADD COLUMN knowledge TEXT",)),
+}
+"""schema -> (next schema, its statements). v2 (SPEC v1.1) adds ``submissions.knowledge``;
+rows stored before it keep NULL there (undeclared)."""
 BUSY_TIMEOUT_S = 60.0
 """How long a writer waits for another writer's transaction before giving up."""
 DB_ENV = "DCMARL_DB"
@@ -39,6 +47,7 @@ CREATE TABLE IF NOT EXISTS submissions (
     version TEXT NOT NULL,
     kind TEXT NOT NULL,
     budget TEXT,
+    knowledge TEXT,
     seed INTEGER NOT NULL,
     spec TEXT NOT NULL,
     submitted_at TEXT NOT NULL,
@@ -80,11 +89,35 @@ class StoredSubmission:
     competitor: str
     version: str
     kind: str
+    knowledge: str | None
+    """The declared knowledge class; None for a submission stored before SPEC v1.1."""
     budget: str | None
     seed: int
     spec: str
     submitted_at: str
     verified: bool
+
+
+def _migrate(con: sqlite3.Connection) -> None:
+    """Bring a store of an older schema up to ``SCHEMA_VERSION`` (inside the caller's transaction)."""
+    con.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)", (SCHEMA_VERSION,))
+    (version,) = con.execute("SELECT value FROM meta WHERE key = 'schema'").fetchone()
+    while version != SCHEMA_VERSION:
+        if version not in MIGRATIONS:
+            raise SubmissionError(
+                f"leaderboard store schema ({version!r}) is not one this package knows (it writes "
+                f"{SCHEMA_VERSION!r}); use the drone-charger-marl release that wrote it."
+            )
+        version, statements = MIGRATIONS[version]
+        for statement in statements:
+            con.execute(statement)
+        con.execute("UPDATE meta SET value = ? WHERE key = 'schema'", (version,))
+
+
+def _knowledge_column(con: sqlite3.Connection, alias: str = "") -> str:
+    """``knowledge``, or NULL for a store of schema 1 not yet migrated (reads do not migrate)."""
+    cols = {r[1] for r in con.execute("PRAGMA table_info(submissions)")}
+    return f"{alias}knowledge" if "knowledge" in cols else "NULL AS knowledge"
 
 
 def _episode_rows(sub_id: int, verified: VerifiedSubmission) -> Iterator[tuple[Any, ...]]:
@@ -128,7 +161,7 @@ class Store:
                 for statement in _SCHEMA.split(";"):
                     if statement.strip():
                         con.execute(statement)
-                con.execute("INSERT OR IGNORE INTO meta VALUES ('schema', ?)", (SCHEMA_VERSION,))
+                _migrate(con)
                 yield con
             except BaseException:
                 con.execute("ROLLBACK")
@@ -150,13 +183,14 @@ class Store:
                     f"submitted {row[4]}); nothing stored."
                 )
             cur = con.execute(
-                "INSERT INTO submissions (digest, competitor, version, kind, budget, seed, spec, submitted_at, "
-                "verified, document) VALUES (?, ?, ?, ?, ?, ?, ?, ?, 1, ?)",
+                "INSERT INTO submissions (digest, competitor, version, kind, knowledge, budget, seed, spec, "
+                "submitted_at, verified, document) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 1, ?)",
                 (
                     verified.digest,
                     verified.competitor,
                     verified.version,
                     verified.kind,
+                    verified.knowledge,
                     verified.budget,
                     verified.seed,
                     verified.spec,
@@ -185,10 +219,10 @@ class Store:
             return []
         with self._connect(write=False) as con:
             rows = con.execute(
-                "SELECT id, digest, competitor, version, kind, budget, seed, spec, submitted_at, verified "
-                "FROM submissions ORDER BY id"
+                f"SELECT id, digest, competitor, version, kind, {_knowledge_column(con)}, budget, seed, spec, "
+                "submitted_at, verified FROM submissions ORDER BY id"
             ).fetchall()
-        return [StoredSubmission(*r[:9], bool(r[9])) for r in rows]
+        return [StoredSubmission(*r[:10], bool(r[10])) for r in rows]
 
     def episodes(self, split: str = "test") -> list[dict[str, Any]]:
         """Every stored episode of ``split`` with its submission's header, oldest first."""
@@ -198,7 +232,8 @@ class Store:
         with self._connect(write=False) as con:
             con.row_factory = sqlite3.Row
             rows = con.execute(
-                "SELECT s.id AS submission_id, s.competitor, s.version, s.kind, s.budget, s.seed, s.submitted_at, "
+                f"SELECT s.id AS submission_id, s.competitor, s.version, s.kind, {_knowledge_column(con, 's.')}, "
+                "s.budget, s.seed, s.submitted_at, "
                 f"s.verified, e.scenario, e.split, e.deployment_id, {cols} FROM episodes e "
                 "JOIN submissions s ON s.id = e.submission_id WHERE e.split = ? ORDER BY s.id, e.deployment_id",
                 (split,),

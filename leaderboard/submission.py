@@ -49,8 +49,11 @@ def evaluate(
             defaults to ``REFERENCE_BUDGET``, the budget those are trained at.
         progress: show a tqdm bar per scenario.
 
+    A competitor of knowledge ``"none"`` is run observation-only: its policy's ``reset`` gets an
+    ``ObservationOnlyEnv``, and reading the simulator or the deployment raises ``KnowledgeError``.
+
     Returns:
-        The SPEC 8 submission dict.
+        The SPEC 8 submission dict (with the v1.1 field ``knowledge``).
     """
     competitor = name if isinstance(name, Competitor) else get_competitor(name)
     name = competitor.name
@@ -70,7 +73,7 @@ def evaluate(
         policy = competitor.make_policy(scenario, checkpoints[scenario])
         deployments = load_deployments(scenario, split)
         episodes = [
-            run_episode(policy, d, seed=seed).to_dict()
+            run_episode(policy, d, seed=seed, observation_only=competitor.observation_only).to_dict()
             for d in tqdm(deployments, desc=f"{name} {scenario}/{split}", disable=not progress, leave=False)
         ]
         results.append(
@@ -82,6 +85,7 @@ def evaluate(
         "competitor": competitor.name,
         "version": competitor.version,
         "kind": competitor.kind,
+        "knowledge": competitor.knowledge,
         "budget": budget,
         "seed": seed,
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

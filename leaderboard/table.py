@@ -18,6 +18,12 @@ from leaderboard.ranking import BASELINE, TIME_PARTS, LeaderboardRow, ranked_by_
 FORMATS = ("rich", "markdown", "csv", "html", "json")
 ORACLE_MARK = "†"
 ORACLE_NOTE = f"{ORACLE_MARK} oracle: reads the whole deployment; an upper bound, not ranked."
+KNOWLEDGE_NOTE = (
+    "knowledge = the class the competitor declares, least to most: none (observations, reward and "
+    "action masks only; enforced by the harness), features, rules, lookahead, oracle (docs/protocol.md)."
+)
+UNDECLARED = "-"
+UNDECLARED_NOTE = f"knowledge {UNDECLARED}: stored before SPEC v1.1, when no class was declared."
 
 
 def _f(x: float | None, digits: int = 3) -> str:
@@ -42,6 +48,9 @@ def notes(rows: list[LeaderboardRow]) -> list[str]:
     partial = [r.competitor for r in rows if r.normalised is not None and r.normalised_coverage < r.episodes]
     if partial:
         out.append(f"Normalised score over deployments with a known optimum only for: {', '.join(partial)}.")
+    out.append(KNOWLEDGE_NOTE)
+    if any(r.knowledge is None for r in rows):
+        out.append(UNDECLARED_NOTE)
     if any(r.is_oracle for r in rows):
         out.append(ORACLE_NOTE)
     return out
@@ -55,6 +64,7 @@ def display_columns(row: LeaderboardRow) -> dict[str, str]:
         "competitor": row.competitor + (f" {ORACLE_MARK}" if row.is_oracle else ""),
         "version": row.version,
         "kind": row.kind,
+        "knowledge": row.knowledge or UNDECLARED,
         "budget": row.budget or "-",
         "seeds": str(len(row.seeds)),
         "norm. score [95% CI]": "-" if n is None else f"{n.point:.3f} [{n.low:.3f}, {n.high:.3f}]",
@@ -80,6 +90,7 @@ def flat_record(row: LeaderboardRow) -> dict[str, Any]:
         "competitor": row.competitor,
         "version": row.version,
         "kind": row.kind,
+        "knowledge": row.knowledge,
         "oracle": row.is_oracle,
         "budget": row.budget,
         "seeds": " ".join(map(str, row.seeds)),
@@ -140,7 +151,7 @@ def to_rich(rows: list[LeaderboardRow]) -> Any:
     heads = list(cols[0]) if cols else ["rank", "competitor"]
     per_scenario = ["competitor", *SCENARIOS]
     main = [h for h in heads if h not in SCENARIOS and h != "version"]
-    left = ("competitor", "kind", "budget", "version")
+    left = ("competitor", "kind", "knowledge", "budget", "version")
     tables = []
     for title, wanted in (
         (f"drone-charger-marl leaderboard (SPEC {SPEC_VERSION}, test split)", main),

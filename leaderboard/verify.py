@@ -18,7 +18,7 @@ from drone_charger_marl.episodes import replay_stages
 from drone_charger_marl.errors import InvalidActionError, InvalidActionTypeError, SubmissionError
 from drone_charger_marl.simulator import METRIC_KEYS
 from drone_charger_marl.standard_set import load_deployments
-from leaderboard.competitors import BUDGETS, COMPETITORS, KINDS, load_plugins
+from leaderboard.competitors import BUDGETS, COMPETITORS, KINDS, KNOWLEDGE, load_plugins
 from leaderboard.submission import SUBMISSION_FORMAT
 
 REL_TOL = 1e-9
@@ -50,6 +50,8 @@ class VerifiedSubmission:
     competitor: str
     version: str
     kind: str
+    knowledge: str
+    """The declared knowledge class (one of ``KNOWLEDGE``; the registered one for a registered name)."""
     budget: str | None
     seed: int
     spec: str
@@ -119,7 +121,8 @@ def _field(sub: dict[str, Any], key: str, rule: str, ok: Any) -> Any:
 def verify_submission(sub: Any) -> VerifiedSubmission:
     """Replay and check ``sub`` (a parsed SPEC 8 submission); refuse with ``SubmissionError``.
 
-    Refused: wrong format tag or spec version, bad header fields, unknown (scenario,
+    Refused: wrong format tag or spec version, bad header fields (``knowledge`` missing, not
+    one of ``KNOWLEDGE`` or not the registered competitor's class among them), unknown (scenario,
     split), a (scenario, split) named twice, unknown/duplicated/missing deployments,
     malformed stages, NaN/inf anywhere, missing or unreproduced metrics. A trace that
     stops before the episode ends replays as an abandoned failure (objective 0).
@@ -154,6 +157,7 @@ def verify_submission(sub: Any) -> VerifiedSubmission:
             f"submission field 'kind' ({kind!r}) contradicts the registered competitor {name!r} "
             f"(kind {registered.kind!r})."
         )
+    knowledge = _knowledge(sub, name, registered)
     results = _field(
         sub,
         "results",
@@ -167,8 +171,33 @@ def verify_submission(sub: Any) -> VerifiedSubmission:
         episodes.extend(_verify_result(r, res, seen_splits, traces))
     head = {"spec": spec, "competitor": name, "version": version, "budget": budget, "seed": seed}
     return VerifiedSubmission(
-        name, version, kind, budget, seed, spec, _digest(head, traces), tuple(episodes), sub
+        name, version, kind, knowledge, budget, seed, spec, _digest(head, traces), tuple(episodes), sub
     )
+
+
+def _knowledge(sub: dict[str, Any], name: str, registered: Any) -> str:
+    """The submission's declared knowledge class: present (SPEC v1.1), one of ``KNOWLEDGE``, and
+    the registered competitor's own class for a registered name."""
+    allowed = list(KNOWLEDGE)
+    if "knowledge" not in sub:
+        what = (
+            f'"knowledge": "{registered.knowledge}" ({name}\'s registered class)'
+            if registered is not None
+            else f'"knowledge": one of {allowed} (the competitor\'s declared class, docs/protocol.md)'
+        )
+        raise SubmissionError(
+            f"submission field 'knowledge' is missing (SPEC v1.1 requires it); add {what} to the file's "
+            "top level, or re-run `dcmarl evaluate`."
+        )
+    knowledge = sub["knowledge"]
+    if not isinstance(knowledge, str) or knowledge not in KNOWLEDGE:
+        raise SubmissionError(f"submission field 'knowledge' ({knowledge!r}) must be one of {allowed}.")
+    if registered is not None and knowledge != registered.knowledge:
+        raise SubmissionError(
+            f"submission field 'knowledge' ({knowledge!r}) contradicts the registered competitor {name!r} "
+            f"(knowledge {registered.knowledge!r})."
+        )
+    return knowledge
 
 
 def _verify_result(

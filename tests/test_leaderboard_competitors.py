@@ -70,11 +70,11 @@ def test_budgets():
 
 def test_competitor_validation():
     with pytest.raises(ConfigError, match="kind"):
-        Competitor("A", "genius", "1", toy_policy)
+        Competitor("A", "genius", "1", toy_policy, knowledge="none")
     with pytest.raises(ConfigError, match="name"):
-        Competitor("", "heuristic", "1", toy_policy)
+        Competitor("", "heuristic", "1", toy_policy, knowledge="rules")
     with pytest.raises(ConfigError, match="train"):
-        Competitor("A", "learned", "1", toy_policy, train="not callable")  # type: ignore[arg-type]
+        Competitor("A", "learned", "1", toy_policy, train="not callable", knowledge="none")  # type: ignore[arg-type]
     assert TOY.resolve_checkpoint("SR2", "runs/{scenario}/m.pt") == "runs/SR2/m.pt"
     assert get_competitor("GRD").resolve_checkpoint("SA1") is None
 
@@ -87,7 +87,7 @@ PLUGIN = textwrap.dedent(
         from baselines.grd import GRDPolicy
         return GRDPolicy()
 
-    DEMO = Competitor("PluginGRD", "heuristic", "9.9", make, "GRD from another package")
+    DEMO = Competitor("PluginGRD", "heuristic", "9.9", make, "GRD from another package", knowledge="rules")
     NOT_A_COMPETITOR = 42
     """
 )

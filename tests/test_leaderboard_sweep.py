@@ -58,7 +58,9 @@ def toy_policy(scenario: str, checkpoint: str | None) -> ToyPolicy:
     return ToyPolicy(json.loads(pathlib.Path(checkpoint).read_text())["tau"])
 
 
-TOY = Competitor("Toy", "learned", "0.1", toy_policy, "example learned competitor", train=toy_train)
+TOY = Competitor(
+    "Toy", "learned", "0.1", toy_policy, "example learned competitor", train=toy_train, knowledge="none"
+)
 # ----------------------------------------------------------------------------------------------
 
 
@@ -66,7 +68,7 @@ def broken_train(scenario: str, budget: Budget, seed: int, out_dir: pathlib.Path
     raise RuntimeError(f"no GPU for {scenario} seed {seed}")
 
 
-BROKEN = Competitor("Broken", "learned", "0.1", toy_policy, train=broken_train)
+BROKEN = Competitor("Broken", "learned", "0.1", toy_policy, train=broken_train, knowledge="none")
 
 
 def test_local_sweep_trains_evaluates_submits_and_resumes(tmp_path):
@@ -123,7 +125,7 @@ def test_sweep_rejects_bad_arguments(tmp_path):
         run_sweep(["NoSuchAlgo"], ["SA1"], [0], "smoke", out_dir=tmp_path, store=store)
     with pytest.raises(ValueError, match="gives no train"):
         run_sweep(
-            [Competitor("X", "learned", "1", toy_policy)],
+            [Competitor("X", "learned", "1", toy_policy, knowledge="none")],
             ["SA1"],
             [0],
             "smoke",

@@ -90,6 +90,39 @@ def test_claims_follow_their_definitions() -> None:
     assert v["HaDMC-ML performs better than HaDMC only on SA1 and SA3"].verdict == claims.FAILS
 
 
+def test_an_ablation_claim_whose_sides_differ_beyond_the_ablation_is_confounded() -> None:
+    noise = lambda s, k: 0.01 * (k % 3)  # noqa: E731
+    full = _episodes("HaDMC", lambda s, k: 1.3 + noise(s, k), seeds=(0, 1))
+    ml = _episodes("HaDMC-ML", lambda s, k: 1.0 + noise(s, k), seeds=(0, 1))
+    aae = _episodes("HaDMC-AAE", lambda s, k: 1.0 + noise(s, k), seeds=(0, 1))
+    cells = group_cells(full + ml + aae)
+    aae_claim = "HaDMC-AAE does not perform as well as HaDMC in most scenarios"
+    ml_claim = "HaDMC-ML performs better than HaDMC only on SA1 and SA3"
+    same = {"lr": 3e-4, "policy_delay": 2}
+
+    def verdicts(configs):  # noqa: ANN001, ANN202
+        out = claims.evaluate_claims(cells, lambda _: OPT, n_boot=300, configs=configs)
+        return {c.text: c for c in out}
+
+    configs = {
+        n: [{**same, "variant": v}]
+        for n, v in (("HaDMC", "full"), ("HaDMC-ML", "no_ml"), ("HaDMC-AAE", "no_aae"))
+    }
+    v = verdicts(configs)
+    assert v[aae_claim].verdict == claims.HOLDS  # only the variant differs
+    assert v[ml_claim].verdict == claims.FAILS
+    # the old cpu recipe: HaDMC trained with options its ablations were not
+    v = verdicts({**configs, "HaDMC": [{"lr": 3e-4, "policy_delay": 2, "variant": "full", "shield": True}]})
+    for text in (aae_claim, ml_claim):
+        assert v[text].verdict == claims.CONFOUNDED and "shield" in v[text].measured
+    v = verdicts({**configs, "HaDMC-AAE": []})
+    assert v[aae_claim].verdict == claims.CONFOUNDED and "unknown" in v[aae_claim].measured
+    # other versions of the two sides are never compared as an ablation
+    cells = group_cells(full + [{**e, "version": "2"} for e in aae])
+    claim = {c.text: c for c in claims.evaluate_claims(cells, lambda _: OPT, n_boot=300)}[aae_claim]
+    assert claim.verdict == claims.CONFOUNDED and "version 1 vs 2" in claim.measured
+
+
 def test_claims_with_equal_results_are_ties_not_wins() -> None:
     same = lambda s, k: 1.0 + 0.01 * (k % 3)  # noqa: E731
     v = _verdicts(_episodes("GRD", same), _episodes("HaDMC", same, seeds=(0, 1)))
