@@ -1,4 +1,4 @@
-"""DQN, TD3 and PPO-Mask: off-the-shelf learners on the paper's joint-view adapters.
+"""DQN and TD3: off-the-shelf learners on the paper's joint-view adapters.
 
 Stable-Baselines3 (and sb3-contrib) do all of the learning; this module only picks the space
 adapter, the hyperparameters, and wires SB3 to the package's logging, checkpoints and
@@ -9,43 +9,70 @@ evaluation.
   has no masking).
 - ``TD3``: SB3 TD3 on ``BoxJointActions`` (Box(-1, 1, (2,)): the first output evenly
   discretised into the 2m joint actions, the second the time), the paper's TD3 adaptation.
-- ``PPO-Mask``: sb3-contrib MaskablePPO on ``DiscreteJointActions`` with the env's joint
-  masks (repeated over the three times). Not in the paper.
+
+PPO-Mask and HPPO, formerly sb3-contrib's MaskablePPO and a separate package, are configurations
+of the PPO core ``baselines.ppo`` (docs/baselines.md).
 
 A run writes to ``out_dir``: ``metrics.csv`` and ``tb/`` (``RunLogger``; SB3's own scalars
-are forwarded as ``losses/*`` and ``charts/sb3_*``), ``model.zip`` (+ ``replay.pkl`` for the
-off-policy two) and ``run_state.pt`` for resume, ``policy.zip`` (the best policy on the
-held-out train deployments; what ``train`` returns and the competitor loads) and
-``final.zip``. All files are written atomically. Checkpoints are taken at episode ends.
+are forwarded as ``losses/*`` and ``charts/sb3_*``), ``checkpoint.pt`` for resume,
+``policy.pt`` (the best policy on the held-out train deployments; what ``train`` returns and
+the competitor loads) and ``final.pt``. Every file is a weights-only checkpoint
+(``baselines.common.checkpoint``: written atomically, read with ``torch.load(...,
+weights_only=True)``); nothing is pickled, and SB3 ``.zip`` files (cloudpickle) are refused.
+
+- Policy files (kind ``sb3-policy``) hold the acting part of the SB3 policy's ``state_dict``
+  (``ACTING_PREFIXES``: DQN's Q-network, TD3's actor), the config and the scenario. Loading builds the policy afresh from this module's
+  code (``build_policy``: the algorithm's ``MlpPolicy`` with the config's ``net_arch`` on the
+  scenario adapter's spaces) and loads those weights. ``python -m baselines.sb3_agents convert``
+  turns an SB3 ``.zip`` into one, reading only its weights (``convert_sb3_zip``).
+- ``checkpoint.pt`` (kind ``sb3-run``) is the whole run as tensors and plain values: every
+  state_dict SB3 itself saves (policy with target networks, optimisers), the replay buffer's
+  filled rows (DQN, TD3), SB3's counters, last observation and episode-info buffers, the
+  global torch / numpy / Python RNG states and the action space's generator, the env's
+  deployment RNG and the episode in progress (its deployment and actions, replayed into the
+  fresh env: the env is deterministic given both), and this run's own counters.
+
+Checkpoints are taken at the start of the first SB3 collection (an off-policy ``train_freq``
+block) after every ``checkpoint_every`` steps, where the previous collection
+and its training are complete, so that a resumed run continues an uninterrupted one exactly.
 
 Seeding: SB3's ``seed=`` seeds Python's, numpy's and torch's *global* generators (SB3's
-design); with one torch thread a run is reproducible on CPU. A resumed SB3 run continues
-from the checkpointed model and replay buffer but is not bit-identical to an uninterrupted
-run (the episode in progress, SB3's exploration RNG state and, for PPO, the partial rollout
-are not restored).
+design); with one torch thread a run is reproducible on CPU, and a resumed run repeats the
+uninterrupted one bit for bit (on CPU; tests/test_checkpoint_safety.py) except for wall
+times.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import io
+import json
 import os
 import pathlib
+import pickle
+import random
+import sys
+import zipfile
+from collections import deque
 from typing import Any, ClassVar
 
 import gymnasium as gym
 import numpy as np
+import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.logger import KVWriter, Logger
 from stable_baselines3.common.noise import NormalActionNoise
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.policies import BasePolicy
+from stable_baselines3.common.save_util import recursive_getattr
 
 from baselines.common.budget import config_for_budget
-from baselines.common.checkpoint import load_checkpoint, save_checkpoint
+from baselines.common.checkpoint import load_checkpoint, one_line, remove_stale_temporaries, save_checkpoint
 from baselines.common.evaluation import JointAct, evaluate_objective
 from baselines.common.joint_policy import JointViewPolicy
 from baselines.common.logger import RunLogger
+from baselines.common.seeding import numpy_state, set_numpy_state
 from baselines.common.splits import train_eval_split
 from drone_charger_marl import constants as C
 from drone_charger_marl.deployment import Deployment
@@ -54,6 +81,7 @@ from drone_charger_marl.joint import BoxJointActions, DiscreteJointActions, Join
 from drone_charger_marl.standard_set import check_scenario, load_deployments
 
 RUN_STATE_KIND = "sb3-run"
+POLICY_KIND = "sb3-policy"
 
 
 def _positive_int(name: str, value: Any) -> None:
@@ -206,50 +234,7 @@ class TD3Config(SB3Config):
         )
 
 
-@dataclasses.dataclass(frozen=True)
-class MaskablePPOConfig(SB3Config):
-    """sb3-contrib MaskablePPO on Discrete(2m x 3) with the env's masks. SB3 defaults otherwise."""
-
-    algo: ClassVar[str] = "PPO-Mask"
-    learning_rate: float = 3e-4
-    """Adam learning rate (SB3 default)."""
-    n_steps: int = 2048
-    """Env steps per rollout (SB3 default)."""
-    batch_size: int = 64
-    """Mini-batch size of the PPO epochs (SB3 default)."""
-    n_epochs: int = 10
-    """Passes over each rollout (SB3 default)."""
-    gae_lambda: float = 0.95
-    """GAE lambda (SB3 default)."""
-    clip_range: float = 0.2
-    """PPO ratio clip (SB3 default)."""
-    ent_coef: float = 0.01
-    """Entropy bonus (SB3: 0; 0.01 keeps 24-48 actions explored)."""
-
-    def __post_init__(self) -> None:
-        super().__post_init__()
-        for name in ("n_steps", "batch_size", "n_epochs"):
-            _positive_int(name, getattr(self, name))
-        _unit_interval("gae_lambda", self.gae_lambda, closed_low=True)
-        _unit_interval("clip_range", self.clip_range)
-        if not isinstance(self.ent_coef, (int, float)) or self.ent_coef < 0:
-            raise ConfigError(f"ent_coef ({self.ent_coef!r}) must be a number >= 0.")
-
-    def algo_kwargs(self) -> dict[str, Any]:
-        return dict(
-            learning_rate=self.learning_rate,
-            n_steps=self.n_steps,
-            batch_size=self.batch_size,
-            n_epochs=self.n_epochs,
-            gamma=self.gamma,
-            gae_lambda=self.gae_lambda,
-            clip_range=self.clip_range,
-            ent_coef=self.ent_coef,
-            policy_kwargs={"net_arch": list(self.hidden)},
-        )
-
-
-CONFIGS: dict[str, type[SB3Config]] = {"DQN": DQNConfig, "TD3": TD3Config, "PPO-Mask": MaskablePPOConfig}
+CONFIGS: dict[str, type[SB3Config]] = {"DQN": DQNConfig, "TD3": TD3Config}
 """Competitor name -> config class."""
 
 BUDGET_LENGTHS: dict[str, dict[str, int]] = {
@@ -258,7 +243,6 @@ BUDGET_LENGTHS: dict[str, dict[str, int]] = {
         "checkpoint_every": 200,
         "eval_deployments": 3,
         "learning_starts": 100,
-        "n_steps": 128,
         "batch_size": 32,
         "buffer_size": 5_000,
         "target_update_interval": 100,
@@ -290,10 +274,9 @@ def budget_config(name: str, budget: str, env_steps: int, **overrides: Any) -> S
 
 # ------------------------------------------------------------------------------ spaces and models
 def _algo_class(name: str) -> type[BaseAlgorithm]:
-    from sb3_contrib import MaskablePPO
     from stable_baselines3 import DQN, TD3
 
-    return {"DQN": DQN, "TD3": TD3, "PPO-Mask": MaskablePPO}[name]
+    return {"DQN": DQN, "TD3": TD3}[name]
 
 
 def make_adapter(name: str, env: JointEnv) -> gym.ActionWrapper:
@@ -303,29 +286,364 @@ def make_adapter(name: str, env: JointEnv) -> gym.ActionWrapper:
     return DiscreteJointActions(env, times=C.DQN_TIMES)
 
 
-def joint_act(name: str, model: BaseAlgorithm, adapter: gym.ActionWrapper) -> JointAct:
-    """The deterministic joint-view act function of a trained SB3 model."""
-    masked = name == "PPO-Mask"
-    reps = len(C.DQN_TIMES)
+def joint_act(name: str, model: BaseAlgorithm | BasePolicy, adapter: gym.ActionWrapper) -> JointAct:
+    """The deterministic joint-view act function of a trained SB3 model (or of its policy)."""
 
     def act(obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
-        kwargs = {"action_masks": np.repeat(np.asarray(mask, dtype=bool), reps)} if masked else {}
-        raw, _ = model.predict(obs, deterministic=True, **kwargs)
+        raw, _ = model.predict(obs, deterministic=True)  # the paper's DQN and TD3 use no masks
         return adapter.action(raw)
 
     return act
 
 
-# ------------------------------------------------------------------------------ files
-def _atomic_write(path: pathlib.Path, write: Any) -> None:
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    buf = io.BytesIO()
-    write(buf)
-    with open(tmp, "wb") as f:
-        f.write(buf.getvalue())
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+# ------------------------------------------------------------------------------ policy files
+ACTING_PREFIXES: dict[str, tuple[str, ...]] = {
+    "DQN": ("q_net.",),
+    "TD3": ("actor.",),
+}
+"""The keys of each SB3 policy's ``state_dict`` that ``policy.predict(..., deterministic=True)``
+reads; policy files hold these only (no target networks, critics or value function)."""
+
+
+def _check_name(name: str) -> None:
+    if name not in CONFIGS:
+        raise UnknownNameError(f"SB3 baseline ({name!r}) is not one of {list(CONFIGS)}.")
+
+
+def _space_spec(space: gym.Space) -> dict[str, Any]:
+    """A space as plain values (what a policy file records and a loader checks)."""
+    if isinstance(space, gym.spaces.Discrete):
+        return {"type": "Discrete", "n": int(space.n)}
+    if isinstance(space, gym.spaces.Box):
+        return {
+            "type": "Box",
+            "shape": [int(x) for x in space.shape],
+            "low": space.low.astype(float).tolist(),
+            "high": space.high.astype(float).tolist(),
+        }
+    raise ConfigError(f"space ({space}) is neither Discrete nor Box.")
+
+
+def _config_from_dict(name: str, values: dict[str, Any]) -> SB3Config:
+    cls = CONFIGS[name]
+    fields = {f.name for f in dataclasses.fields(cls)}
+    unknown = sorted(set(values) - fields)
+    if unknown:
+        raise ConfigError(f"config fields {unknown} are not fields of {cls.__name__}.")
+    values = dict(values)
+    if isinstance(values.get("hidden"), list):
+        values["hidden"] = tuple(values["hidden"])
+    return cls(**values)
+
+
+def build_policy(
+    name: str, cfg: SB3Config, observation_space: gym.Space, action_space: gym.Space
+) -> BasePolicy:
+    """A fresh SB3 policy of ``name`` as the algorithm builds it: its ``MlpPolicy`` with ``cfg``'s
+    ``policy_kwargs`` (``net_arch``) on the given spaces, on CPU."""
+    _check_name(name)
+    kwargs = cfg.algo_kwargs()
+    policy_class = _algo_class(name).policy_aliases["MlpPolicy"]
+    lr = float(cfg.learning_rate)
+    return policy_class(observation_space, action_space, lambda _: lr, **kwargs["policy_kwargs"])
+
+
+def acting_state_dict(name: str, policy: BasePolicy) -> dict[str, torch.Tensor]:
+    """The weights acting reads (``ACTING_PREFIXES``), detached CPU copies."""
+    return {
+        k: v.detach().cpu().clone()
+        for k, v in policy.state_dict().items()
+        if k.startswith(ACTING_PREFIXES[name])
+    }
+
+
+def save_policy(
+    path: str | os.PathLike[str],
+    name: str,
+    scenario: str,
+    cfg: SB3Config,
+    policy: BasePolicy,
+    info: dict[str, Any] | None = None,
+) -> pathlib.Path:
+    """Write the policy file (kind ``sb3-policy``) of an SB3 policy: acting weights + what rebuilds it."""
+    _check_name(name)
+    return save_checkpoint(
+        path,
+        POLICY_KIND,
+        {
+            "competitor": name,
+            "scenario": scenario,
+            "config": cfg.to_dict(),
+            "observation_shape": [int(x) for x in policy.observation_space.shape],
+            "action_space": _space_spec(policy.action_space),
+            "policy": acting_state_dict(name, policy),
+            "info": dict(info or {}),
+        },
+    )
+
+
+def _policy_from_file(name: str, data: dict[str, Any], adapter: gym.Env, path: str) -> BasePolicy:
+    """The policy of a loaded policy file, built afresh for ``adapter``'s spaces."""
+    try:
+        cfg = _config_from_dict(name, data["config"])
+        obs_shape = tuple(int(x) for x in data["observation_shape"])
+        action_spec = data["action_space"]
+        weights = data["policy"]
+        if not isinstance(weights, dict) or not all(isinstance(v, torch.Tensor) for v in weights.values()):
+            raise TypeError("'policy' is not a dict of tensors")
+    except (KeyError, TypeError, ValueError) as e:
+        raise CheckpointError(f"policy checkpoint ({path!r}) is malformed: {one_line(e)}") from e
+    if obs_shape != adapter.observation_space.shape or action_spec != _space_spec(adapter.action_space):
+        raise CheckpointError(
+            f"policy checkpoint ({path!r}) was trained on {data.get('scenario')} (observation {obs_shape}, "
+            f"action {action_spec}); this scenario needs {adapter.observation_space.shape} / "
+            f"{_space_spec(adapter.action_space)}."
+        )
+    policy = build_policy(name, cfg, adapter.observation_space, adapter.action_space)
+    prefixes = ACTING_PREFIXES[name]
+    expected = {k for k in policy.state_dict() if k.startswith(prefixes)}
+    extra, missing = sorted(set(weights) - expected), sorted(expected - set(weights))
+    if extra or missing:
+        raise CheckpointError(
+            f"policy checkpoint ({path!r}) does not hold {name}'s acting weights: missing {missing[:4]}, "
+            f"unexpected {extra[:4]}."
+        )
+    try:
+        policy.load_state_dict(weights, strict=False)
+    except RuntimeError as e:
+        raise CheckpointError(
+            f"policy checkpoint ({path!r}) does not fit {name}'s policy: {one_line(e)}"
+        ) from e
+    policy.set_training_mode(False)
+    return policy
+
+
+def _config_from_sb3_data(name: str, data: dict[str, Any], where: str) -> SB3Config:
+    """The config of an SB3 ``.zip``'s plain-JSON settings (its pickled ones are not read): every
+    config field the zip records as a plain number or string, ``net_arch`` as ``hidden``,
+    ``_total_timesteps`` as ``total_steps``; the defaults for the rest."""
+    cls = CONFIGS[name]
+    fields = {f.name for f in dataclasses.fields(cls)} - {"hidden", "total_steps", "device"}
+    values: dict[str, Any] = {
+        k: data[k]
+        for k in fields
+        if k in data and isinstance(data[k], (int, float, str)) and not isinstance(data[k], bool)
+    }
+    net_arch = (
+        (data.get("policy_kwargs") or {}).get("net_arch")
+        if isinstance(data.get("policy_kwargs"), dict)
+        else None
+    )
+    if not (isinstance(net_arch, list) and net_arch and all(isinstance(w, int) for w in net_arch)):
+        raise CheckpointError(f"{where}: policy_kwargs.net_arch ({net_arch!r}) is not a list of widths.")
+    values["hidden"] = tuple(net_arch)
+    if isinstance(data.get("_total_timesteps"), int) and data["_total_timesteps"] > 0:
+        values["total_steps"] = data["_total_timesteps"]
+    try:
+        return cls(**values)
+    except ConfigError as e:
+        raise CheckpointError(f"{where}: its settings are not a {cls.__name__}: {e}") from e
+
+
+def convert_sb3_zip(
+    name: str, scenario: str, zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str]
+) -> pathlib.Path:
+    """Turn an SB3 ``.zip`` (``model.save``) of ``name`` trained on ``scenario`` into a policy file.
+
+    Only the zip's ``policy.pth`` (read with ``weights_only=True``) and the plain-JSON entries
+    of its ``data`` member are read; the cloudpickled entries (``:serialized:``) are never
+    decoded, so a malicious zip runs nothing. The whole state_dict must fit a fresh policy.
+    """
+    _check_name(name)
+    scenario = check_scenario(scenario)
+    where = f"SB3 zip ({str(zip_path)!r})"
+    try:
+        with zipfile.ZipFile(zip_path) as z:
+            data = json.loads(z.read("data"))
+            state = torch.load(io.BytesIO(z.read("policy.pth")), map_location="cpu", weights_only=True)
+    except (
+        KeyError,
+        OSError,
+        zipfile.BadZipFile,
+        ValueError,
+        pickle.UnpicklingError,
+        RuntimeError,
+        EOFError,
+    ) as e:
+        raise CheckpointError(f"{where} cannot be converted: {one_line(e)}") from e
+    if not isinstance(data, dict) or not isinstance(state, dict):
+        raise CheckpointError(f"{where} cannot be converted: 'data' or 'policy.pth' is not a dict.")
+    cfg = _config_from_sb3_data(name, data, where)
+    adapter = make_adapter(name, JointEnv(scenario=scenario, split="test"))
+    policy = build_policy(name, cfg, adapter.observation_space, adapter.action_space)
+    try:
+        policy.load_state_dict(state)
+    except RuntimeError as e:
+        raise CheckpointError(f"{where} does not fit {name}'s policy on {scenario}: {one_line(e)}") from e
+    steps = data.get("num_timesteps")
+    info = {
+        "num_timesteps": steps if isinstance(steps, int) else -1,
+        "converted_from": pathlib.Path(zip_path).name,
+    }
+    return save_policy(out_path, name, scenario, cfg, policy, info)
+
+
+# ------------------------------------------------------------------------------ resume state
+_COUNTERS = (
+    "num_timesteps",
+    "_n_updates",
+    "_episode_num",
+    "_n_calls",
+    "_current_progress_remaining",
+    "exploration_rate",
+)
+"""SB3's counters a continued ``learn`` reads (``_n_calls``, ``exploration_rate``: DQN only)."""
+_REPLAY_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
+
+
+def _plain(value: Any) -> Any:
+    return value.item() if isinstance(value, np.generic) else value
+
+
+def _global_rng_state() -> dict[str, Any]:
+    """torch's, numpy's and Python's global generators (SB3 draws from all three), as tensors and numbers."""
+    _, keys, pos, has_gauss, gauss = np.random.get_state()
+    version, words, gauss_next = random.getstate()
+    state: dict[str, Any] = {
+        "torch": torch.get_rng_state(),
+        "numpy": {
+            "keys": torch.from_numpy(keys.astype(np.int64)),
+            "pos": int(pos),
+            "has_gauss": int(has_gauss),
+            "gauss": float(gauss),
+        },
+        "python": {
+            "version": int(version),
+            "words": torch.tensor(words, dtype=torch.int64),
+            "gauss": gauss_next,
+        },
+    }
+    if torch.cuda.is_available() and torch.cuda.is_initialized():
+        state["cuda"] = torch.cuda.get_rng_state_all()
+    return state
+
+
+def _set_global_rng_state(state: dict[str, Any]) -> None:
+    torch.set_rng_state(state["torch"])
+    n = state["numpy"]
+    np.random.set_state(
+        ("MT19937", n["keys"].numpy().astype(np.uint32), n["pos"], n["has_gauss"], n["gauss"])
+    )
+    p = state["python"]
+    random.setstate((p["version"], tuple(int(w) for w in p["words"].tolist()), p["gauss"]))
+    if "cuda" in state and torch.cuda.is_available():
+        torch.cuda.set_rng_state_all(state["cuda"])
+
+
+def _model_state(model: BaseAlgorithm) -> dict[str, Any]:
+    """Everything of an SB3 model a continued ``learn`` reads, as tensors and plain values."""
+    names, variables = model._get_torch_save_params()
+    state: dict[str, Any] = {
+        "state_dicts": {n: recursive_getattr(model, n).state_dict() for n in names},
+        "variables": {n: recursive_getattr(model, n).detach().cpu().clone() for n in variables},
+        "counters": {k: _plain(getattr(model, k)) for k in _COUNTERS if hasattr(model, k)},
+        "last_obs": torch.from_numpy(np.array(model._last_obs)),
+        "last_episode_starts": torch.from_numpy(np.array(model._last_episode_starts)),
+        "ep_info_buffer": [{k: _plain(v) for k, v in e.items()} for e in (model.ep_info_buffer or [])],
+        "ep_success_buffer": [_plain(v) for v in (model.ep_success_buffer or [])],
+        "action_space_rng": numpy_state(model.action_space.np_random),
+    }
+    if getattr(model, "_last_original_obs", None) is not None:
+        state["last_original_obs"] = torch.from_numpy(np.array(model._last_original_obs))
+    if isinstance(model, OffPolicyAlgorithm):
+        rb = model.replay_buffer
+        n = rb.buffer_size if rb.full else rb.pos
+        state["replay"] = {
+            "buffer_size": int(rb.buffer_size),
+            "pos": int(rb.pos),
+            "full": bool(rb.full),
+            "arrays": {
+                k: torch.from_numpy(np.ascontiguousarray(getattr(rb, k)[:n]))
+                for k in _REPLAY_ARRAYS
+                if getattr(rb, k, None) is not None
+            },
+        }
+    return state
+
+
+def _restore_model_state(model: BaseAlgorithm, state: dict[str, Any], where: str) -> None:
+    """Put ``_model_state``'s values into a freshly built model of the same config."""
+    try:
+        for n, sd in state["state_dicts"].items():
+            recursive_getattr(model, n).load_state_dict(sd)
+        for n, value in state["variables"].items():
+            recursive_getattr(model, n).data.copy_(value)
+        for k, v in state["counters"].items():
+            setattr(model, k, v)
+        model._last_obs = state["last_obs"].numpy().copy()
+        model._last_episode_starts = state["last_episode_starts"].numpy().copy()
+        if "last_original_obs" in state:
+            model._last_original_obs = state["last_original_obs"].numpy().copy()
+        model.ep_info_buffer = deque(state["ep_info_buffer"], maxlen=model._stats_window_size)
+        model.ep_success_buffer = deque(state["ep_success_buffer"], maxlen=model._stats_window_size)
+        set_numpy_state(model.action_space.np_random, state["action_space_rng"])
+        if "replay" in state:
+            rb, saved = model.replay_buffer, state["replay"]
+            if saved["buffer_size"] != rb.buffer_size:
+                raise ValueError(f"replay capacity {saved['buffer_size']} != {rb.buffer_size}")
+            for k, t in saved["arrays"].items():
+                target, rows = getattr(rb, k), t.numpy()
+                if rows.shape[1:] != target.shape[1:] or rows.dtype != target.dtype:
+                    raise ValueError(
+                        f"replay {k} is {rows.dtype}{rows.shape[1:]}, not {target.dtype}{target.shape[1:]}"
+                    )
+                target[: len(rows)] = rows
+            rb.pos, rb.full = int(saved["pos"]), bool(saved["full"])
+    except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as e:
+        raise CheckpointError(f"{where} does not fit this run's model: {one_line(e)}") from e
+
+
+class _EpisodeTape(gym.Wrapper):
+    """The episode in progress: its deployment and the actions so far. The env is deterministic
+    given both, so a checkpoint taken mid-episode puts a fresh env in the same state by replaying
+    them (``restore``)."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.deployment_id: str | None = None
+        self.actions: list[np.ndarray] = []
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> Any:
+        out = self.env.reset(seed=seed, options=options)
+        self.deployment_id = self.env.unwrapped.parallel.deployment.id
+        self.actions = []
+        return out
+
+    def step(self, action: Any) -> Any:
+        self.actions.append(np.array(action, copy=True))
+        return self.env.step(action)
+
+    def state_dict(self) -> dict[str, Any]:
+        return {
+            "deployment": self.deployment_id,
+            "actions": torch.from_numpy(np.stack(self.actions)) if self.actions else None,
+            "rng": numpy_state(self.env.unwrapped.parallel.np_random),
+        }
+
+    @staticmethod
+    def restore(outer: gym.Env, tape: _EpisodeTape, state: dict[str, Any], where: str) -> np.ndarray:
+        """Replay ``state``'s episode through ``outer`` (the env SB3 steps, wrapping ``tape``); its observation."""
+        parallel = tape.unwrapped.parallel
+        chosen = [d for d in parallel.deployments if d.id == state["deployment"]]
+        if not chosen:
+            raise CheckpointError(
+                f"{where}: its episode's deployment {state['deployment']!r} is not in this run's split."
+            )
+        obs, _ = outer.reset(options={"deployment": chosen[0]})
+        for action in [] if state["actions"] is None else state["actions"].numpy():
+            obs, *_ = outer.step(action)
+        set_numpy_state(parallel.np_random, state["rng"])
+        return obs
 
 
 class _ForwardToRunLogger(KVWriter):
@@ -348,14 +666,24 @@ class _ForwardToRunLogger(KVWriter):
         pass
 
 
+def _collection_steps(model: BaseAlgorithm) -> int:
+    """Env steps SB3 takes between two checks of its total: ``train_freq`` (our configs count steps)."""
+    return int(model.train_freq.frequency)  # type: ignore[union-attr]
+
+
 class _RunCallback(BaseCallback):
-    """Episode scalars, periodic evaluation, best-policy selection and checkpoints at episode ends."""
+    """Episode scalars, periodic evaluation, best-policy selection, and checkpoints at the start of
+    a collection (the previous one and its training done: ``SB3Run.checkpoint``)."""
 
     def __init__(self, run: SB3Run) -> None:
         super().__init__()
         self.run = run
-        self.ep_return = 0.0
-        self.ep_len = 0
+        self.ep_return, self.ep_len = run.episode  # a resumed run continues its episode's sums
+        run.callback = self
+        self.start = 0
+
+    def _on_training_start(self) -> None:
+        self.start = self.num_timesteps
 
     def _on_step(self) -> bool:
         run, steps = self.run, self.num_timesteps
@@ -376,11 +704,16 @@ class _RunCallback(BaseCallback):
                 },
             )
             self.ep_return, self.ep_len = 0.0, 0
-            if steps >= run.state["next_checkpoint"]:
-                while run.state["next_checkpoint"] <= steps:
-                    run.state["next_checkpoint"] += run.cfg.checkpoint_every
-                run.checkpoint()
-        return True
+        # SB3 checks the total only between collections (DQN's and TD3's train_freq steps): when
+        # the budget ends inside one, stop there
+        return steps < run.cfg.total_steps or (steps - self.start) % _collection_steps(self.model) == 0
+
+    def _on_rollout_start(self) -> None:
+        run, steps = self.run, int(self.model.num_timesteps)
+        if steps >= run.state["next_checkpoint"]:
+            while run.state["next_checkpoint"] <= steps:
+                run.state["next_checkpoint"] += run.cfg.checkpoint_every
+            run.checkpoint()
 
 
 class SB3Run:
@@ -398,7 +731,7 @@ class SB3Run:
         self.name, self.scenario, self.cfg, self.seed = name, check_scenario(scenario), cfg, seed
         self.out_dir = pathlib.Path(out_dir)
         train_deps, self.eval_deps = train_eval_split(self.scenario, cfg.eval_deployments)
-        self.env = make_adapter(name, JointEnv(deployments=train_deps, reward=cfg.reward))
+        self.env = _EpisodeTape(make_adapter(name, JointEnv(deployments=train_deps, reward=cfg.reward)))
         self.eval_adapter = make_adapter(name, JointEnv(deployments=self.eval_deps))
         self.state: dict[str, Any] = {
             "next_eval": cfg.eval_every,
@@ -407,33 +740,39 @@ class SB3Run:
         }
         self.model: BaseAlgorithm | None = None
         self.logger: RunLogger | None = None
+        self.episode: tuple[float, int] = (0.0, 0)
+        """The return and length so far of the episode in progress when the run (re)started."""
+        self.callback: _RunCallback | None = None
+
+    LEGACY_FILES: ClassVar[tuple[str, ...]] = ("run_state.pt", "model.zip", "replay.pkl")
+    """A run directory of the format before weights-only checkpoints (pickles): never loaded."""
 
     @property
     def files(self) -> dict[str, pathlib.Path]:
-        names = {
-            "model": "model.zip",
-            "replay": "replay.pkl",
-            "state": "run_state.pt",
-            "policy": "policy.zip",
-            "final": "final.zip",
-        }
+        names = {"checkpoint": "checkpoint.pt", "policy": "policy.pt", "final": "final.pt"}
         return {k: self.out_dir / v for k, v in names.items()}
+
+    def save_policy(self, path: pathlib.Path, info: dict[str, Any] | None = None) -> pathlib.Path:
+        steps = int(self.model.num_timesteps)
+        info = {"num_timesteps": steps, "seed": self.seed, **(info or {})}
+        return save_policy(path, self.name, self.scenario, self.cfg, self.model.policy, info)
 
     def evaluate(self, steps: int) -> dict[str, float]:
         scalars = evaluate_objective(joint_act(self.name, self.model, self.eval_adapter), self.eval_deps)
         self.logger.log(steps, scalars)
         if scalars["eval/objective"] > self.state["best_objective"]:
             self.state["best_objective"] = scalars["eval/objective"]
-            _atomic_write(self.files["policy"], self.model.save)
+            self.save_policy(self.files["policy"], scalars)
         return scalars
 
     def checkpoint(self) -> None:
+        """The whole run, between two collections (see the module docstring), as ``checkpoint.pt``."""
         self.logger.flush()
-        _atomic_write(self.files["model"], self.model.save)
-        if isinstance(self.model, OffPolicyAlgorithm):
-            _atomic_write(self.files["replay"], self.model.save_replay_buffer)
+        episode = (
+            (self.callback.ep_return, self.callback.ep_len) if self.callback is not None else self.episode
+        )
         save_checkpoint(
-            self.files["state"],
+            self.files["checkpoint"],
             RUN_STATE_KIND,
             {
                 "competitor": self.name,
@@ -441,39 +780,57 @@ class SB3Run:
                 "seed": self.seed,
                 "config": self.cfg.to_dict(),
                 "num_timesteps": int(self.model.num_timesteps),
-                **self.state,
+                "run": dict(self.state),
+                "episode": {"return": float(episode[0]), "length": int(episode[1])},
+                "model": _model_state(self.model),
+                "env": self.env.state_dict(),
+                "rng": _global_rng_state(),
             },
         )
 
     def _build(self, resume: bool) -> int:
         algo = _algo_class(self.name)
         f = self.files
-        if f["state"].exists() and not resume:
+        for path in f.values():
+            remove_stale_temporaries(path)  # of a write that a kill interrupted
+        legacy = [n for n in self.LEGACY_FILES if (self.out_dir / n).exists()]
+        if (f["checkpoint"].exists() or legacy) and not resume:
+            held = "checkpoint.pt" if f["checkpoint"].exists() else ", ".join(legacy)
             raise ConfigError(
-                f"out ({str(self.out_dir)!r}) already holds a run (run_state.pt); pass --resume or another --out."
+                f"out ({str(self.out_dir)!r}) already holds a run ({held}); pass --resume or another --out."
             )
-        if resume and f["state"].exists():
-            saved = load_checkpoint(f["state"], (RUN_STATE_KIND,))
-            if (
-                saved["competitor"] != self.name
-                or saved["scenario"] != self.scenario
-                or saved["config"] != self.cfg.to_dict()
-            ):
+        if resume and not f["checkpoint"].exists() and legacy:
+            raise CheckpointError(
+                f"out ({str(self.out_dir)!r}) holds an SB3 run of the old format ({', '.join(legacy)}: pickles, "
+                "which are not loaded); it cannot be resumed: train again with another --out."
+            )
+        saved = None
+        if resume and f["checkpoint"].exists():
+            saved = load_checkpoint(f["checkpoint"], (RUN_STATE_KIND,))
+            theirs = (saved.get("competitor"), saved.get("scenario"), saved.get("seed"), saved.get("config"))
+            if theirs != (self.name, self.scenario, self.seed, self.cfg.to_dict()):
                 raise CheckpointError(
-                    f"checkpoint in {str(self.out_dir)!r} is {saved['competitor']} on {saved['scenario']} with "
-                    f"config {saved['config']}; this run is {self.name} on {self.scenario} with {self.cfg.to_dict()}."
+                    f"checkpoint in {str(self.out_dir)!r} is {theirs[0]} on {theirs[1]}, seed {theirs[2]}, config "
+                    f"{theirs[3]}; this run is {self.name} on {self.scenario}, seed {self.seed}, config {self.cfg.to_dict()}."
                 )
-            self.model = algo.load(f["model"], env=self.env, device=self.cfg.device)
-            if isinstance(self.model, OffPolicyAlgorithm):
-                self.model.load_replay_buffer(f["replay"])
-            for key in self.state:
-                self.state[key] = saved[key]
-            return int(saved["num_timesteps"])
-        policy = "MlpPolicy"
         self.model = algo(
-            policy, self.env, seed=self.seed, device=self.cfg.device, verbose=0, **self.cfg.algo_kwargs()
+            "MlpPolicy", self.env, seed=self.seed, device=self.cfg.device, verbose=0, **self.cfg.algo_kwargs()
         )
-        return 0
+        if saved is None:
+            return 0
+        where = f"checkpoint ({str(f['checkpoint'])!r})"
+        _restore_model_state(self.model, saved["model"], where)
+        if int(saved["num_timesteps"]) < self.cfg.total_steps:  # a finished run collects nothing more
+            # (and its last checkpoint may follow a collection stopped at the budget, after SB3 stepped
+            # the env but before it took the new observation)
+            obs = _EpisodeTape.restore(self.model.get_env().envs[0], self.env, saved["env"], where)
+            if not np.array_equal(obs, self.model._last_obs[0]):
+                raise CheckpointError(f"{where}: replaying its episode does not give its last observation.")
+        for key in self.state:
+            self.state[key] = saved["run"][key]
+        self.episode = (float(saved["episode"]["return"]), int(saved["episode"]["length"]))
+        _set_global_rng_state(saved["rng"])
+        return int(saved["num_timesteps"])
 
     def train(self, resume: bool = False, progress: bool = False) -> pathlib.Path:
         """Train to ``cfg.total_steps`` (continuing a checkpoint in ``out_dir`` if ``resume``); the policy path."""
@@ -484,7 +841,7 @@ class SB3Run:
         try:
             remaining = self.cfg.total_steps - done
             if remaining > 0:
-                log_interval = 1 if self.name == "PPO-Mask" else 20
+                log_interval = 20
                 self.model.learn(
                     remaining,
                     callback=_RunCallback(self),
@@ -495,7 +852,7 @@ class SB3Run:
             steps = int(self.model.num_timesteps)
             if self.state["next_eval"] - self.cfg.eval_every < steps:  # final policy not evaluated yet
                 self.evaluate(steps)
-            _atomic_write(self.files["final"], self.model.save)
+            self.save_policy(self.files["final"])
             self.checkpoint()
         finally:
             self.logger.close()
@@ -516,24 +873,45 @@ def train(
 
 
 def load_policy(name: str, scenario: str, checkpoint: str | os.PathLike[str]) -> JointViewPolicy:
-    """A ``Policy`` on the two-agent env from an SB3 model file written by ``train``."""
-    if name not in CONFIGS:
-        raise UnknownNameError(f"SB3 baseline ({name!r}) is not one of {list(CONFIGS)}.")
-    path = pathlib.Path(checkpoint)
-    if not path.is_file():
-        raise CheckpointError(f"checkpoint ({str(path)!r}) does not exist or is not a file.")
-    deps: list[Deployment] = load_deployments(check_scenario(scenario), "test")
-    adapter = make_adapter(name, JointEnv(deployments=deps))
-    try:
-        model = _algo_class(name).load(path, device="cpu")
-    except (ValueError, KeyError, OSError, RuntimeError) as e:
-        raise CheckpointError(f"checkpoint ({str(path)!r}) is not an SB3 {name} model: {e}") from e
-    if model.observation_space.shape != adapter.observation_space.shape or (
-        model.action_space != adapter.action_space
-    ):
+    """A ``Policy`` on the two-agent env from a policy file written by ``train`` (or ``convert_sb3_zip``).
+
+    The file is read with ``torch.load(..., weights_only=True)`` and its weights go into a policy
+    built from this module's code; an SB3 ``.zip`` or any pickle is refused (``CheckpointError``).
+    """
+    _check_name(name)
+    scenario = check_scenario(scenario)
+    path = str(checkpoint)
+    data = load_checkpoint(checkpoint, (POLICY_KIND,))
+    if data.get("competitor") != name:
         raise CheckpointError(
-            f"checkpoint ({str(path)!r}) has observation {model.observation_space.shape} / action "
-            f"{model.action_space}; scenario {scenario} needs {adapter.observation_space.shape} / "
-            f"{adapter.action_space}."
+            f"policy checkpoint ({path!r}) is a {data.get('competitor')!r} policy; expected {name}."
         )
-    return JointViewPolicy(joint_act(name, model, adapter), adapter.unwrapped.m)
+    deps: list[Deployment] = load_deployments(scenario, "test")
+    adapter = make_adapter(name, JointEnv(deployments=deps))
+    policy = _policy_from_file(name, data, adapter, path)
+    return JointViewPolicy(joint_act(name, policy, adapter), adapter.unwrapped.m)
+
+
+def _main(argv: list[str] | None = None) -> int:
+    """``python -m baselines.sb3_agents convert NAME SCENARIO IN.zip OUT.pt``."""
+    import argparse
+
+    parser = argparse.ArgumentParser(prog="python -m baselines.sb3_agents")
+    sub = parser.add_subparsers(dest="command", required=True)
+    conv = sub.add_parser("convert", help="an SB3 .zip -> a weights-only policy file (reads no pickle)")
+    conv.add_argument("name", choices=list(CONFIGS))
+    conv.add_argument("scenario")
+    conv.add_argument("zip")
+    conv.add_argument("out")
+    args = parser.parse_args(argv)
+    try:
+        out = convert_sb3_zip(args.name, args.scenario, args.zip, args.out)
+    except (CheckpointError, ConfigError, UnknownNameError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print(out)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(_main())

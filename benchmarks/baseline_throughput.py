@@ -21,7 +21,7 @@ import torch
 from baselines.grd import GRDPolicy
 from drone_charger_marl.episodes import run_episode
 from drone_charger_marl.standard_set import load_deployments
-from leaderboard.competitors import Budget, get_competitor
+from leaderboard.competitors import Budget, TrainOptions, get_competitor
 
 
 def main() -> None:
@@ -46,9 +46,8 @@ def main() -> None:
         shutil.rmtree(out, ignore_errors=True)
         comp = get_competitor(name)
         t0 = time.perf_counter()
-        ckpt = comp.train(
-            args.scenario, Budget("cpu", int(steps)), args.seed, out, device="cpu", progress=False
-        )
+        options = TrainOptions(device="cpu", progress=False)
+        ckpt = comp.train(args.scenario, Budget("cpu", int(steps)), args.seed, out, options)
         dt = time.perf_counter() - t0
         policy = comp.make_policy(args.scenario, str(ckpt))
         ms = [run_episode(policy, d, observation_only=comp.observation_only).metrics for d in tests]

@@ -1,4 +1,4 @@
-"""Stage-steps/s of the ParallelEnv against PettingZoo's MPE ``simple_spread_v3``.
+"""Stage-steps/s of the ParallelEnv against MPE's ``simple_spread`` (mpe2's newest ``simple_spread_vN``).
 
 Both envs are stepped with valid, presampled actions (ours: masked samples taken from a
 replayed trajectory, so each action is valid where it is used) for the same wall time in
@@ -10,7 +10,11 @@ Run: ``python benchmarks/env_throughput.py [--seconds 3] [--scenario SA4]``
 from __future__ import annotations
 
 import argparse
+import importlib
+import pkgutil
+import re
 import time
+from types import ModuleType
 
 import numpy as np
 
@@ -59,10 +63,25 @@ def run_ours(scenario: str, actions: list[dict], seconds: float) -> float:
     return steps / (time.perf_counter() - t0)
 
 
-def run_mpe(seconds: float) -> float:
-    from mpe2 import simple_spread_v3
+def latest_env_module(package: str, env: str) -> ModuleType:
+    """``package.{env}_vN`` with the highest N installed: PettingZoo-style packages rename an env's
+    module at each version (mpe2 1.2 ships ``simple_spread_v4`` only), so a pinned name breaks."""
+    pkg = importlib.import_module(package)
+    pattern = re.compile(rf"{re.escape(env)}_v(\d+)")
+    versions = {
+        int(match.group(1)): info.name
+        for info in pkgutil.iter_modules(pkg.__path__)
+        if (match := pattern.fullmatch(info.name))
+    }
+    if not versions:
+        found = sorted(info.name for info in pkgutil.iter_modules(pkg.__path__))
+        raise ModuleNotFoundError(f"env ({env!r}) has no {env}_vN module in {package}; it has {found}.")
+    return importlib.import_module(f"{package}.{versions[max(versions)]}")
 
-    env = simple_spread_v3.parallel_env(max_cycles=25)
+
+def run_mpe(seconds: float) -> float:
+    simple_spread = latest_env_module("mpe2", "simple_spread")
+    env = simple_spread.parallel_env(max_cycles=25)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     acts = [{a: int(rng.integers(5)) for a in env.possible_agents} for _ in range(1000)]
@@ -84,7 +103,7 @@ def main() -> None:
     parser.add_argument("--scenario", default=None, help="one scenario (default: SA1 and SA4)")
     args = parser.parse_args()
     mpe = run_mpe(args.seconds)
-    print(f"MPE simple_spread_v3: {mpe:10.0f} steps/s")
+    print(f"MPE {latest_env_module('mpe2', 'simple_spread').__name__}: {mpe:10.0f} steps/s")
     for scenario in [args.scenario] if args.scenario else ["SA1", "SA4"]:
         actions = presample_ours(scenario, 20_000)
         ours = run_ours(scenario, actions, args.seconds)

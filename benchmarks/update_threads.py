@@ -4,7 +4,7 @@ give the same bits.
 ``dcmarl train --threads N`` lets one run use N cores. That is worth it only if the update (the
 bulk of a step: batch 256 through 256-wide networks) gets faster, and is allowed only if the run
 stays the same run: ``NarrowLinear`` keeps the few-output layers' weight gradients on one thread
-for that. This builds the agent of ``--budget``'s config (default ``cpu``: HaDMC's cpu recipe;
+for that. This builds the agent of ``--budget``'s config (default ``cpu``;
 untrained, seed 0, CPU), fills its replay with exploring transitions, then, from the same start,
 times ``--updates`` updates on one thread and on ``--threads`` (alternating ``--repeats`` times;
 medians) and compares every network's weights after them.

@@ -12,9 +12,21 @@ from drone_charger_marl.generation import generate_deployment, is_feasible
 from drone_charger_marl.params import PhysicalParams
 from drone_charger_marl.registration import JOINT_BOX_ID, JOINT_DISCRETE_ID, JOINT_ID, register_envs
 from drone_charger_marl.reward import RewardConfig
-from drone_charger_marl.standard_set import get_deployment, load_deployment_file, load_deployments
 
 register_envs()
+
+_LAZY = {"get_deployment", "load_deployment_file", "load_deployments"}
+"""From ``standard_set``, imported on first use (PEP 562): importing the package does not load that
+module, so ``python -m drone_charger_marl.standard_set --check`` runs without runpy's RuntimeWarning."""
+
+
+def __getattr__(name: str) -> object:
+    if name in _LAZY:
+        from drone_charger_marl import standard_set
+
+        return getattr(standard_set, name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 __version__ = "0.1.0"
 

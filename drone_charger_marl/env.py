@@ -16,7 +16,6 @@ from drone_charger_marl.observation import ObservationEncoder, observation_space
 from drone_charger_marl.reward import RewardConfig
 from drone_charger_marl.simulator import Simulator, StageResult
 from drone_charger_marl.spaces import charger_action_space, drone_action_space, parse_hybrid
-from drone_charger_marl.standard_set import check_split, get_deployment, load_deployments
 
 DRONE = "drone_0"
 CHARGER = "charger_0"
@@ -31,6 +30,10 @@ def resolve_deployments(
     deployments: Sequence[Deployment] | None = None,
 ) -> list[Deployment]:
     """The deployments an env draws from: exactly one of the three sources."""
+    # imported here, not at the top: ``import drone_charger_marl`` then does not load standard_set, so
+    # ``python -m drone_charger_marl.standard_set --check`` runs without runpy's RuntimeWarning
+    from drone_charger_marl import standard_set
+
     given = [x is not None for x in (deployment, scenario, deployments)]
     if sum(given) != 1:
         raise ConfigError(
@@ -40,12 +43,12 @@ def resolve_deployments(
         )
     if deployment is not None:
         if isinstance(deployment, str):
-            deployment = get_deployment(deployment)
+            deployment = standard_set.get_deployment(deployment)
         if not isinstance(deployment, Deployment):
             raise ConfigError(f"deployment ({deployment!r}) must be a Deployment or a standard id.")
         return [deployment]
     if scenario is not None:
-        return load_deployments(scenario, check_split(split))
+        return standard_set.load_deployments(scenario, standard_set.check_split(split))
     out = list(deployments or [])
     if not out or not all(isinstance(d, Deployment) for d in out):
         raise ConfigError("deployments= must be a non-empty sequence of Deployment.")
@@ -171,7 +174,11 @@ class DroneChargerParallelEnv(ParallelEnv):
             if len(self.deployments) == 1:
                 return self.deployments[0]
             return self.deployments[int(self.np_random.integers(len(self.deployments)))]
-        d = get_deployment(chosen) if isinstance(chosen, str) else chosen
+        d = chosen
+        if isinstance(chosen, str):
+            from drone_charger_marl.standard_set import get_deployment
+
+            d = get_deployment(chosen)
         if not isinstance(d, Deployment) or (d.n, d.m) != (self.n, self.m):
             raise ConfigError(
                 f"options['deployment'] ({chosen!r}) must be a Deployment (or standard id) with "

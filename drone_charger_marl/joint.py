@@ -10,6 +10,16 @@ drone can reach c_k; an observe action (a = 1, any c_k) when observing is allowe
 evenly discretised into the 2m joint actions, the second mapped affinely onto the time
 range of the chosen action: [4, 8] for observation, [0, 10] for charging (the paper's
 TD3 adaptation).
+
+Masks (one convention for every id, adapter and vector env): ``info["action_mask"]`` and
+``action_masks()`` are the same 0/1 ``int8`` array over the discrete action space of the env
+they come from (Gymnasium's ``Discrete.sample(mask=...)`` type; sb3-contrib's MaskablePPO takes
+it as is). ``JointEnv``: 2m entries; ``DiscreteJointActions``: 2m * len(times) (the joint mask
+repeated over the times). ``BoxJointActions`` has no mask over its Box (no ``action_mask`` key,
+no ``action_masks()``: MaskablePPO does not apply); both adapters report the 2m joint mask as
+``info["joint_action_mask"]``. ``env.unwrapped`` is always the ``JointEnv``, so
+``env.unwrapped.action_masks()`` is the 2m joint mask; an adapter's own is
+``env.get_wrapper_attr("action_masks")()`` (what SB3's ``DummyVecEnv.env_method`` calls).
 """
 
 from __future__ import annotations
@@ -54,7 +64,7 @@ class JointEnv(gym.Env):
 
     Observations, rewards, termination, truncation and metrics are those of
     ``DroneChargerParallelEnv`` (shared reward, same state vector); ``info`` carries
-    ``action_mask`` over 2m, ``metrics`` at the end, and ``applied_action`` per agent.
+    ``action_mask`` (int8) over 2m, ``metrics`` at the end, and ``applied_action`` per agent.
     Arguments as for the ParallelEnv (``deployment`` | ``scenario`` + ``split`` |
     ``deployments``; ``reward``; ``reward_config``; ``render_mode``).
     """
@@ -123,8 +133,8 @@ class JointEnv(gym.Env):
         return obs[DRONE], rewards[DRONE], terms[DRONE], truncs[DRONE], self._info(infos)
 
     def action_masks(self) -> np.ndarray:
-        """Boolean mask over the 2m joint discrete actions (sb3-contrib MaskablePPO)."""
-        return self._mask.astype(bool)
+        """(2m,) int8 mask over the joint discrete actions: ``info["action_mask"]`` (MaskablePPO)."""
+        return self._mask.copy()
 
     def render(self) -> Any:
         return self.parallel.render()
@@ -197,6 +207,21 @@ class DiscreteJointActions(gym.ActionWrapper):
         self.m = env.unwrapped.m
         self.action_space = spaces.Discrete(2 * self.m * len(self.times))
 
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, self._info(info)
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(self.action(action))
+        return obs, reward, terminated, truncated, self._info(info)
+
+    def _info(self, info: dict[str, Any]) -> dict[str, Any]:
+        """``action_mask`` over this space (2m * len(times)); the 2m one as ``joint_action_mask``."""
+        info = dict(info)
+        joint = info["joint_action_mask"] = info.pop("action_mask")
+        info["action_mask"] = discrete_mask(joint, len(self.times))
+        return info
+
     def action(self, action: Any) -> tuple[int, np.ndarray]:
         if isinstance(action, np.ndarray) and action.shape in ((), (1,)):
             action = action.reshape(()).item()
@@ -208,11 +233,17 @@ class DiscreteJointActions(gym.ActionWrapper):
         return int(a_dis[0]), t[0]
 
     def action_masks(self) -> np.ndarray:
+        """(2m * len(times),) int8 mask over this ``Discrete``: ``info["action_mask"]`` (MaskablePPO)."""
         return discrete_mask(self.env.unwrapped.action_masks(), len(self.times))
 
 
 class BoxJointActions(gym.ActionWrapper):
-    """``Box(-1, 1, (2,))``: evenly discretised joint action, affinely mapped time."""
+    """``Box(-1, 1, (2,))``: evenly discretised joint action, affinely mapped time.
+
+    A Box has no mask: ``info`` carries no ``action_mask`` and there is no ``action_masks()``
+    (MaskablePPO does not apply). The 2m joint mask, over the joint actions that u[0] is
+    discretised into, is ``info["joint_action_mask"]`` (int8).
+    """
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env)
@@ -220,6 +251,27 @@ class BoxJointActions(gym.ActionWrapper):
         self.m = base.m
         self.obs_range, self.charge_range = box_ranges(base.parallel.deployments[0].params)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32)
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[Any, dict]:
+        obs, info = self.env.reset(seed=seed, options=options)
+        return obs, _box_info(info)
+
+    def step(self, action: Any) -> tuple[Any, float, bool, bool, dict[str, Any]]:
+        obs, reward, terminated, truncated, info = self.env.step(self.action(action))
+        return obs, reward, terminated, truncated, _box_info(info)
+
+    def get_wrapper_attr(self, name: str) -> Any:
+        """As ``gym.Wrapper``'s, but ``action_masks`` is not looked up in the joint env below: its 2m
+        mask is not over this Box (``info["joint_action_mask"]`` is)."""
+        if name == "action_masks":
+            raise AttributeError(
+                "BoxJointActions has no action_masks(): a Box action has no mask, so MaskablePPO does "
+                "not apply; the 2m joint mask is info['joint_action_mask']."
+            )
+        return super().get_wrapper_attr(name)
+
+    def has_wrapper_attr(self, name: str) -> bool:
+        return name != "action_masks" and super().has_wrapper_attr(name)
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
         arr = np.asarray(action, dtype=np.float64)
@@ -230,8 +282,12 @@ class BoxJointActions(gym.ActionWrapper):
         a_dis, t = box_to_hybrid(arr[None], self.m, self.obs_range, self.charge_range)
         return int(a_dis[0]), t[0]
 
-    def action_masks(self) -> np.ndarray:
-        return self.env.unwrapped.action_masks()
+
+def _box_info(info: dict[str, Any]) -> dict[str, Any]:
+    """The joint env's info with its 2m mask as ``joint_action_mask`` (a Box has no ``action_mask``)."""
+    info = dict(info)
+    info["joint_action_mask"] = info.pop("action_mask")
+    return info
 
 
 def make_joint_discrete(**kwargs: Any) -> DiscreteJointActions:

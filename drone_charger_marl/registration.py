@@ -17,6 +17,14 @@ def register_envs() -> None:
             vector_entry_point="drone_charger_marl.vector:JointVectorEnv",
         )
     if JOINT_DISCRETE_ID not in registry:
-        register(id=JOINT_DISCRETE_ID, entry_point="drone_charger_marl.joint:make_joint_discrete")
+        register(
+            id=JOINT_DISCRETE_ID,
+            entry_point="drone_charger_marl.joint:make_joint_discrete",
+            vector_entry_point="drone_charger_marl.vector:JointDiscreteVectorEnv",
+        )
     if JOINT_BOX_ID not in registry:
-        register(id=JOINT_BOX_ID, entry_point="drone_charger_marl.joint:make_joint_box")
+        register(
+            id=JOINT_BOX_ID,
+            entry_point="drone_charger_marl.joint:make_joint_box",
+            vector_entry_point="drone_charger_marl.vector:JointBoxVectorEnv",
+        )

@@ -16,7 +16,7 @@ SB3 does not take a Gymnasium ``VectorEnv``; its ``VecEnv`` API differs in three
   ``joint.box_to_hybrid``, which those wrappers use too.
 
 ``env_method("action_masks")`` (what sb3-contrib's ``MaskablePPO`` calls) returns the B
-masks over the SB3 action space (``discrete`` only). With ``seed(s)`` before ``reset()``,
+int8 masks over the SB3 action space (``discrete`` only; the masks' one dtype, as every env's). With ``seed(s)`` before ``reset()``,
 env ``i`` follows exactly the trajectory of sub-env ``i`` of ``DummyVecEnv`` over
 ``DiscreteJointActions(JointEnv(...))`` (or ``BoxJointActions``) seeded ``s`` (SB3 seeds
 sub-env ``i`` with ``s + i``); ``tests/test_vector_learners.py`` checks it step by step.
@@ -122,7 +122,7 @@ class SB3JointVecEnv(VecEnv):
         self.venv.close()
 
     def action_masks(self) -> np.ndarray:
-        """(B, n) bool masks over the SB3 action space (``actions="discrete"`` only)."""
+        """(B, n) int8 masks over the SB3 action space (``actions="discrete"`` only)."""
         if self.kind != "discrete":
             raise ConfigError("action_masks() needs actions='discrete' (the Box adapter has no mask).")
         return discrete_mask(self.venv.action_masks(), len(self.times))

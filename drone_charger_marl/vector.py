@@ -14,6 +14,10 @@ Two front ends share one batched core:
   ``i`` seeded with ``seed + i``; NEXT_STEP autoreset, declared in
   ``metadata["autoreset_mode"]``): observations, rewards, terminations, truncations,
   ``info["action_mask"]``, ``info["metrics"]`` and ``info["case"]``.
+* ``JointDiscreteVectorEnv`` / ``JointBoxVectorEnv``: the vector entry points of
+  ``JointDiscrete-v1`` / ``JointBox-v1``, thin adapters over ``JointVectorEnv`` that map the
+  (B,) indices / (B, 2) boxes to joint actions in arrays (the same maps as the single-env
+  wrappers) and match ``vectorization_mode="sync"`` the same way.
 * ``ParallelVectorEnv``: the two-agent view for multi-agent learners, dicts keyed by
   ``drone_0`` / ``charger_0`` holding batched arrays, same autoreset.
 
@@ -45,6 +49,7 @@ from drone_charger_marl import constants as C
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.env import AGENTS, CHARGER, DRONE, resolve_deployments
 from drone_charger_marl.errors import ConfigError, InvalidActionError, InvalidActionTypeError
+from drone_charger_marl.joint import box_ranges, box_to_hybrid, discrete_mask, discrete_to_hybrid
 from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, observation_space
 from drone_charger_marl.reward import RewardConfig
 from drone_charger_marl.simulator import Simulator
@@ -109,12 +114,17 @@ class DeploymentSampler:
         self.next[env_ids] += 1
         return out
 
-    def state_dict(self) -> dict[str, Any]:
-        """The draw state (generators, pre-drawn values, positions) as plain values, for checkpoints."""
+    def state_dict(self, env_ids: Sequence[int] | None = None) -> dict[str, Any]:
+        """The draw state (generators, pre-drawn values, positions) as plain values, for checkpoints;
+        of the envs ``env_ids`` only (in that order) when given, for a sampler of that many envs."""
+        ids = list(range(self.num_envs)) if env_ids is None else [int(i) for i in env_ids]
         return {
-            "generators": [None if g is None else json.dumps(g.bit_generator.state) for g in self.generators],
-            "pool": self.pool.tolist(),
-            "next": self.next.tolist(),
+            "generators": [
+                None if self.generators[i] is None else json.dumps(self.generators[i].bit_generator.state)
+                for i in ids
+            ],
+            "pool": self.pool[ids].tolist(),
+            "next": self.next[ids].tolist(),
         }
 
     def load_state_dict(self, state: dict[str, Any]) -> None:
@@ -215,6 +225,29 @@ class BatchedSimulator:
         self.can_observe = np.zeros(b, dtype=bool)
         self._rows = np.arange(b)
         self.reset(self._rows, np.zeros(b, dtype=np.int64))
+
+    STATE_FIELDS = (
+        "dep", "done", "pos", "cp", "stage", "charging_stops", "energy", "t_d", "t_c", "utility",
+        "sum_nu", "flight_time", "observing_time", "charging_time", "waiting_time", "success",
+        "failed", "truncated", "failure", "tau_assigned", "cp_charge", "capacity", "gamma_f",
+        "gamma_o", "gamma_c", "tau_scale", "charge_scale", "obs", "reach", "can_observe",
+    )  # fmt: skip
+    """The per-env arrays (first axis B) that are the whole state of the B episodes."""
+
+    def state_dict(self, env_ids: np.ndarray) -> dict[str, np.ndarray]:
+        """Copies of the state arrays' rows ``env_ids`` (``STATE_FIELDS``)."""
+        return {name: getattr(self, name)[env_ids].copy() for name in self.STATE_FIELDS}
+
+    def load_state_dict(self, state: dict[str, np.ndarray]) -> None:
+        """Put ``state_dict``'s rows (B of them, same shapes and dtypes) back."""
+        for name in self.STATE_FIELDS:
+            current = getattr(self, name)
+            value = np.asarray(state[name])
+            if value.shape != current.shape or value.dtype != current.dtype:
+                raise ConfigError(
+                    f"env state {name!r} is {value.dtype}{value.shape}; this env needs {current.dtype}{current.shape}."
+                )
+            setattr(self, name, value.copy())
 
     def _static_observations(self) -> np.ndarray:
         """(D, obs_size) float32: what ``ObservationEncoder.base`` holds per deployment."""
@@ -539,6 +572,35 @@ class _AutoresetBatch:
         self.started = True
         return env_ids
 
+    def state_dict(self, env_ids: Sequence[int] | None = None) -> dict[str, Any]:
+        ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
+        if ids.ndim != 1 or ids.size == 0 or ((ids < 0) | (ids >= self.num_envs)).any():
+            raise ConfigError(
+                f"env_ids ({env_ids!r}) must be a non-empty list of env indices in [0, {self.num_envs})."
+            )
+        if not self.started:
+            raise ConfigError("state_dict() called before reset(): there is no state yet.")
+        return {
+            "deployments": [d.id for d in self.deployments],
+            "num_envs": int(ids.size),
+            "sim": self.sim.state_dict(ids),
+            "autoreset": self.autoreset[ids].copy(),
+            "sampler": self.sampler.state_dict(ids.tolist()),
+        }
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        if state["num_envs"] != self.num_envs or list(state["deployments"]) != [
+            d.id for d in self.deployments
+        ]:
+            raise ConfigError(
+                f"env state of {state['num_envs']} envs on {len(state['deployments'])} deployments does not fit "
+                f"this env ({self.num_envs} envs on {len(self.deployments)} deployments, or other ones)."
+            )
+        self.sim.load_state_dict(state["sim"])
+        self.autoreset = np.asarray(state["autoreset"], dtype=bool).copy()
+        self.sampler.load_state_dict(state["sampler"])
+        self.started = True
+
     def step(
         self, a: np.ndarray, tau: np.ndarray, ck: np.ndarray, tau_c: np.ndarray
     ) -> tuple[dict[str, np.ndarray], np.ndarray]:
@@ -614,7 +676,7 @@ class JointVectorEnv(VectorEnv):
     As the single env; NEXT_STEP autoreset: the step after an episode ends resets that env
     (reward 0, not terminated/truncated, its action ignored). ``info["metrics"]`` holds
     (B,) arrays with a ``_key`` presence mask, set where the episode ended this step.
-    ``info["action_mask"]`` is (B, 2m) int8; ``action_masks()`` gives it as bool.
+    ``info["action_mask"]`` and ``action_masks()`` are the (B, 2m) int8 mask.
 
     ## Arguments
     ``num_envs``; ``deployment`` | ``scenario`` + ``split`` | ``deployments``; ``reward``;
@@ -668,6 +730,19 @@ class JointVectorEnv(VectorEnv):
         """The per-env deployment draws (``state_dict()`` / ``load_state_dict()`` for checkpoints)."""
         return self._batch.sampler
 
+    def state_dict(self, env_ids: Sequence[int] | None = None) -> dict[str, Any]:
+        """The whole state of the envs (all, or ``env_ids`` in that order), episodes in progress
+        included: every per-env array of the batched state, the autoreset flags and the deployment
+        draws. numpy arrays and plain values (a checkpoint converts the arrays to tensors).
+        ``load_state_dict`` of a ``JointVectorEnv`` of ``len(env_ids)`` envs on the same deployments
+        continues exactly where these envs are (the observation is ``sim.obs``, the mask
+        ``action_masks()``)."""
+        return self._batch.state_dict(env_ids)
+
+    def load_state_dict(self, state: dict[str, Any]) -> None:
+        """Restore ``state_dict()``'s state (same number of envs, same deployment list)."""
+        self._batch.load_state_dict(state)
+
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -717,11 +792,131 @@ class JointVectorEnv(VectorEnv):
         )
 
     def action_masks(self) -> np.ndarray:
-        """(B, 2m) bool mask over joint discrete actions (sb3-contrib style)."""
-        return self.sim.joint_mask().astype(bool)
+        """(B, 2m) int8 mask over the joint discrete actions: the step's ``info["action_mask"]``."""
+        return self.sim.joint_mask()
 
     def close_extras(self, **kwargs: Any) -> None:
         """Nothing to release: no subprocesses, no renderer."""
+
+
+class _JointVectorAdapter(VectorEnv):
+    """A ``JointVectorEnv`` behind another single-env action space: the batched counterpart of
+    ``joint.DiscreteJointActions`` / ``BoxJointActions``. ``step`` maps the (B, ...) actions to
+    joint actions in arrays (the maps those wrappers call, ``joint.discrete_to_hybrid`` /
+    ``joint.box_to_hybrid``), steps the joint env and renames the infos' masks as the wrappers do.
+    The actions of envs being autoreset this step are ignored (not validated), as in the joint env.
+    """
+
+    metadata = {"render_modes": [], "autoreset_mode": AutoresetMode.NEXT_STEP}
+
+    def __init__(self, num_envs: int, **env_kwargs: Any) -> None:
+        self.joint = JointVectorEnv(num_envs=num_envs, **env_kwargs)
+        """The batched joint env (SPEC 7) this adapter steps."""
+        self.num_envs = self.joint.num_envs
+        self.n, self.m = self.joint.n, self.joint.m
+        self.render_mode = None
+        self.single_observation_space = self.joint.single_observation_space
+        self.observation_space = self.joint.observation_space
+        self.metadata = dict(type(self).metadata)
+
+    def _set_action_space(self, single: spaces.Space) -> None:
+        self.single_action_space = single
+        self.action_space = batch_space(single, self.num_envs)
+
+    @property
+    def deployments(self) -> list[Deployment]:
+        return self.joint.deployments
+
+    @property
+    def sim(self) -> BatchedSimulator:
+        """The batched state (read it; do not write it)."""
+        return self.joint.sim
+
+    def reset(
+        self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.joint.reset(seed=seed, options=options)
+        return obs, self._info(info)
+
+    def step(self, actions: Any) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
+        active = ~self.joint._batch.autoreset
+        obs, reward, terminated, truncated, info = self.joint.step(self._to_joint(actions, active))
+        return obs, reward, terminated, truncated, self._info(info)
+
+    def _to_joint(self, actions: Any, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        raise NotImplementedError
+
+    def _info(self, info: dict[str, Any]) -> dict[str, Any]:
+        """The 2m mask moves to ``joint_action_mask`` (both adapters, as the single-env wrappers)."""
+        info["joint_action_mask"] = info.pop("action_mask")
+        info["_joint_action_mask"] = info.pop("_action_mask")
+        return info
+
+    def close_extras(self, **kwargs: Any) -> None:
+        """Nothing to release."""
+
+
+class JointDiscreteVectorEnv(_JointVectorAdapter):
+    """B ``DiscreteJointActions`` envs in arrays: ``JointDiscrete-v1``'s vector entry point.
+
+    Action space ``MultiDiscrete([2m * len(times)] * B)`` (index = len(times) * a_dis + t, times
+    default {4, 6, 8}); ``info["action_mask"]`` and ``action_masks()`` are the (B, 2m * len(times))
+    int8 masks over it, ``info["joint_action_mask"]`` the (B, 2m) joint one. Other arguments
+    as ``JointVectorEnv``; with the same seeds and actions it yields what
+    ``make_vec("drone_charger_marl/JointDiscrete-v1", vectorization_mode="sync")`` yields.
+    """
+
+    def __init__(self, num_envs: int = 1, times: Sequence[float] = C.DQN_TIMES, **env_kwargs: Any) -> None:
+        super().__init__(num_envs, **env_kwargs)
+        self.times = tuple(float(t) for t in times)
+        if not self.times:
+            raise InvalidActionError("times must be non-empty.")
+        self._set_action_space(spaces.Discrete(2 * self.m * len(self.times)))
+
+    def _to_joint(self, actions: Any, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        b, k = self.num_envs, 2 * self.m * len(self.times)
+        arr = np.asarray(actions)
+        if arr.shape not in ((b,), (b, 1)):
+            raise InvalidActionError(f"actions must have shape ({b},), got {arr.shape}.")
+        if not np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_:
+            raise InvalidActionTypeError(f"actions (dtype {arr.dtype}) must be integers in [0, {k}).")
+        return discrete_to_hybrid(np.where(active, arr.reshape(b), 0), self.m, self.times)
+
+    def _info(self, info: dict[str, Any]) -> dict[str, Any]:
+        info = super()._info(info)
+        info["action_mask"] = discrete_mask(info["joint_action_mask"], len(self.times))
+        info["_action_mask"] = info["_joint_action_mask"].copy()
+        return info
+
+    def action_masks(self) -> np.ndarray:
+        """(B, 2m * len(times)) int8 mask over the discrete actions: ``info["action_mask"]``."""
+        return discrete_mask(self.joint.action_masks(), len(self.times))
+
+
+class JointBoxVectorEnv(_JointVectorAdapter):
+    """B ``BoxJointActions`` envs in arrays: ``JointBox-v1``'s vector entry point.
+
+    Action space ``Box(-1, 1, (B, 2))``: u[0] evenly discretised into the 2m joint actions, u[1]
+    affinely onto the chosen action's time range. No ``action_mask`` (a Box has none; no
+    ``action_masks()``); ``info["joint_action_mask"]`` is the (B, 2m) joint mask. With the same
+    seeds and actions it yields what ``make_vec("drone_charger_marl/JointBox-v1",
+    vectorization_mode="sync")`` yields.
+    """
+
+    def __init__(self, num_envs: int = 1, **env_kwargs: Any) -> None:
+        super().__init__(num_envs, **env_kwargs)
+        self.obs_range, self.charge_range = box_ranges(self.deployments[0].params)
+        self._set_action_space(spaces.Box(-1.0, 1.0, shape=(2,), dtype=np.float32))
+
+    def _to_joint(self, actions: Any, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        b = self.num_envs
+        arr = np.asarray(actions)
+        if arr.shape != (b, 2):
+            raise InvalidActionError(f"actions must have shape ({b}, 2), got {arr.shape}.")
+        if not np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_:
+            raise InvalidActionTypeError(f"actions (dtype {arr.dtype}) must be numeric.")
+        arr = np.where(active[:, None], arr.astype(np.float64, copy=False), 0.0)
+        return box_to_hybrid(arr, self.m, self.obs_range, self.charge_range)
 
 
 class ParallelVectorEnv:

@@ -1,15 +1,15 @@
-"""HaDMC and its two ablations as leaderboard competitors: ``make_policy`` and ``train`` per variant."""
+"""HaDMC and its two ablations as leaderboard competitors: ``competitors()`` lists them."""
 
 from __future__ import annotations
 
 import functools
 import pathlib
-from collections.abc import Callable
 from typing import Any
 
 from drone_charger_marl.episodes import Policy
 from drone_charger_marl.errors import CheckpointError, ConfigError
-from hadmc.config import VARIANT_NAMES, VARIANTS, budget_config
+from drone_charger_marl.protocol import Competitor, TrainOptions
+from hadmc.config import VARIANT_NAMES, VARIANTS, VERSION, budget_config
 
 CHECKPOINT_DIR = pathlib.Path(__file__).parent / "checkpoints"
 """Reference checkpoints ship as ``checkpoints/<competitor name>/<scenario>.pt``."""
@@ -48,41 +48,52 @@ def make_policy(variant: str, scenario: str, checkpoint: str | None) -> Policy:
 
 
 def train(
-    variant: str,
-    scenario: str,
-    budget: Any,
-    seed: int,
-    out_dir: str | pathlib.Path,
-    *,
-    device: str = "auto",
-    resume: bool = False,
-    progress: bool = True,
-    threads: int | None = 1,
-    **overrides: Any,
+    variant: str, scenario: str, budget: Any, seed: int, out_dir: str | pathlib.Path, options: TrainOptions
 ) -> pathlib.Path:
     """Train ``variant`` on ``scenario`` for a leaderboard ``Budget``; the best policy's path.
 
-    ``threads``: torch's CPU threads; None takes every core here (``dcmarl train``'s default), as a
-    HaDMC run's numbers do not depend on the thread count (docs/hadmc.md, "Training runs")."""
+    ``options.threads``: torch's CPU threads; None takes every core here (``dcmarl train``'s
+    default), as a HaDMC run's numbers do not depend on the thread count (docs/hadmc.md,
+    "Training runs"). ``options.overrides`` are config fields (``budget_config`` names unknown ones).
+    """
     from baselines.common.device import machine_cores
     from hadmc.trainer import train_hadmc
 
-    if threads is None:
-        threads = machine_cores()
-
-    cfg = budget_config(budget.name, budget.env_steps, _check_variant(variant), **overrides)
+    threads = machine_cores() if options.threads is None else options.threads
+    cfg = budget_config(budget.name, budget.env_steps, _check_variant(variant), **options.overrides)
     return train_hadmc(
-        scenario, cfg, seed, out_dir, device=device, resume=resume, progress=progress, threads=threads
+        scenario,
+        cfg,
+        seed,
+        out_dir,
+        device=options.device,
+        resume=options.resume,
+        progress=options.progress,
+        threads=threads,
     ).policy_path
 
 
-def policy_factory(variant: str) -> Callable[[str, str | None], Policy]:
-    return functools.partial(make_policy, _check_variant(variant))
+DESCRIPTIONS = {
+    "full": "HaDMC: TD3 latent policy + embedding table + AAE decoder with mutual learning (paper).",
+    "no_aae": "HaDMC-AAE ablation: no AAE, the latent x is the time itself.",
+    "no_ml": "HaDMC-ML ablation: table and AAE trained apart, unconditioned discriminator.",
+}
+"""One line per variant, shown by the leaderboard (docs/hadmc.md)."""
 
 
-def train_factory(variant: str) -> Callable[..., pathlib.Path]:
-    return functools.partial(train, _check_variant(variant))
-
-
-def reference_factory(variant: str) -> Callable[[str], str | None]:
-    return functools.partial(reference_checkpoint, _check_variant(variant))
+def competitors() -> list[Competitor]:
+    """HaDMC and its two ablations, one learned competitor of knowledge ``none`` per variant, at
+    ``hadmc.config.VERSION``."""
+    return [
+        Competitor(
+            name,
+            "learned",
+            VERSION,
+            functools.partial(make_policy, variant),
+            DESCRIPTIONS[variant],
+            train=functools.partial(train, variant),
+            reference_checkpoint=functools.partial(reference_checkpoint, variant),
+            knowledge="none",
+        )
+        for variant, name in VARIANT_NAMES.items()
+    ]

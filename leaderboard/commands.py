@@ -1,7 +1,8 @@
-"""The leaderboard's ``dcmarl`` subcommands: submit, leaderboard, plot, sweep, benchmark.
+"""The leaderboard's ``dcmarl`` subcommands: submit, leaderboard, plot, sweep, benchmark, reproduce.
 
-Each is an ``add_*`` (arguments) / ``cmd_*`` (run) pair that ``drone_charger_marl.cli``
-registers. Refusals print one line and return a non-zero exit code, never a traceback.
+Each is an ``add_*`` (arguments) / ``cmd_*`` (run) pair that ``leaderboard.cli`` registers.
+Refusals print one line and return a non-zero exit code, never a traceback. Everything a
+command needs beyond argparse is imported inside it, so ``dcmarl --help`` stays fast.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from typing import TYPE_CHECKING, Any
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import DroneChargerError, SubmissionError
+from drone_charger_marl.protocol import BUDGETS
+from leaderboard.arguments import add_scenario_option, int_range_list, name_list, scenario_list, seed_list
 
 if TYPE_CHECKING:
     from leaderboard.store import Store
@@ -35,26 +38,6 @@ def _store(args: argparse.Namespace) -> Store:
     return Store(args.db)
 
 
-def seed_list(value: str) -> list[int]:
-    """Comma-separated integers, e.g. ``0,1,2``."""
-    try:
-        seeds = [int(v) for v in value.split(",") if v.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"seeds ({value!r}) must be comma-separated integers, e.g. 0,1,2."
-        ) from None
-    if not seeds:
-        raise argparse.ArgumentTypeError(f"seeds ({value!r}) must name at least one integer.")
-    return seeds
-
-
-def name_list(value: str) -> list[str]:
-    """``all`` or comma-separated competitor names."""
-    from leaderboard.competitors import competitor_names
-
-    return competitor_names() if value == "all" else [v.strip() for v in value.split(",") if v.strip()]
-
-
 # ----------------------------------------------------------------------------------- submit
 def add_submit(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="+", help="submission JSON file(s); each is verified and stored on its own")
@@ -63,11 +46,12 @@ def add_submit(p: argparse.ArgumentParser) -> None:
 
 def submit_file(store: Store, path: str) -> tuple[bool, str]:
     """Verify and store one file: (accepted, one-line message)."""
+    from leaderboard.competitors import registry
     from leaderboard.submission import read_submission
     from leaderboard.verify import verify_submission
 
     try:
-        v = verify_submission(read_submission(path))
+        v = verify_submission(read_submission(path), registered=registry())
         sub_id = store.add(v)
     except SubmissionError as e:
         return False, f"refused {path}: {str(e).removeprefix(f'{path}: ')}"
@@ -94,15 +78,15 @@ def add_leaderboard(p: argparse.ArgumentParser) -> None:
     from leaderboard.table import FORMATS
 
     _db_arg(p)
-    p.add_argument("--format", choices=FORMATS, default="rich")
-    p.add_argument("--out", default=None, help="write to this file instead of printing")
-    p.add_argument("--split", choices=C.SPLITS, default="test")
+    p.add_argument("--format", choices=FORMATS, default="rich", help="output format")
+    p.add_argument("--out", default=None, help="write to this file instead of printing (default: stdout)")
+    p.add_argument("--split", choices=C.SPLITS, default="test", help="which split's episodes to rank")
     p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap replicates of each CI")
     p.add_argument("--seed", type=int, default=0, help="seed of the bootstrap")
 
 
 def leaderboard_text(args: argparse.Namespace) -> tuple[list[Any], Any]:
-    from leaderboard.plots import png_bytes, summary_figures
+    from leaderboard.plots import CAPTIONS, png_bytes, summary_figures
     from leaderboard.ranking import build_rows
     from leaderboard.scores import optimum_lookup
     from leaderboard.table import render
@@ -113,7 +97,7 @@ def leaderboard_text(args: argparse.Namespace) -> tuple[list[Any], Any]:
     figures = None
     if args.format == "html":
         figures = {k: png_bytes(f) for k, f in summary_figures(store, optimum, args.split).items()}
-    return rows, render(rows, args.format, figures)
+    return rows, render(rows, args.format, figures, CAPTIONS)
 
 
 def cmd_leaderboard(args: argparse.Namespace) -> int:
@@ -146,7 +130,7 @@ def add_plot(p: argparse.ArgumentParser) -> None:
     p.add_argument("--figures", default="all", help=f"'all' or comma-separated from {list(FIGURES)}")
     p.add_argument("--competitor", default="GRD", help="map figure: whose schedule to draw")
     p.add_argument("--deployment", default="SA1/test/000", help="map figure: standard deployment id")
-    p.add_argument("--split", choices=C.SPLITS, default="test")
+    p.add_argument("--split", choices=C.SPLITS, default="test", help="which split's episodes to plot")
 
 
 def cmd_plot(args: argparse.Namespace) -> int:
@@ -175,16 +159,15 @@ def cmd_plot(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------------- sweep
 def add_sweep(p: argparse.ArgumentParser) -> None:
-    from drone_charger_marl.cli import scenario_list
-    from leaderboard.competitors import BUDGETS
-
     p.add_argument("--competitors", type=name_list, required=True, help="comma-separated names or 'all'")
-    p.add_argument("--scenarios", type=scenario_list, default=list(C.SCENARIOS), help="names or 'all'")
-    p.add_argument("--seeds", type=seed_list, default=[0, 1, 2], help="comma-separated, e.g. 0,1,2")
-    p.add_argument("--budget", choices=list(BUDGETS), default="cpu")
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
+    add_scenario_option(p)
+    p.add_argument("--seeds", type=seed_list, default="0,1,2", help="comma-separated training seeds")
+    p.add_argument("--budget", choices=list(BUDGETS), default="cpu", help="training budget of every cell")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="where the cells run")
     p.add_argument(
-        "--address", default=None, help="Ray cluster address (ray backend), e.g. auto or ray://host:10001"
+        "--address",
+        default=None,
+        help="Ray cluster address (ray backend), e.g. auto or ray://host:10001 (default: start a local Ray)",
     )
     p.add_argument("--workers", type=int, default=2, help="local backend: worker processes")
     p.add_argument("--out-dir", default="runs", help="checkpoints and submission files, one folder per cell")
@@ -221,34 +204,52 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 # ----------------------------------------------------------------------------------- benchmark
 def add_benchmark(p: argparse.ArgumentParser) -> None:
-    from drone_charger_marl.cli import scenario_list
     from leaderboard.table import FORMATS
 
     _db_arg(p)
-    p.add_argument("--competitors", type=name_list, default=None, help="comma-separated names (default: all)")
     p.add_argument(
-        "--scenario",
-        dest="scenarios",
-        default=list(C.SCENARIOS),
-        help="names or 'all'",
-        type=scenario_list,
+        "--competitors",
+        type=name_list,
+        default=None,
+        help="comma-separated names (default: every registered one)",
     )
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out-dir", default="results", help="where the submission files are written")
-    p.add_argument("--format", choices=FORMATS, default="rich")
-    p.add_argument("--out", default=None, help="write the leaderboard to this file")
-    p.add_argument("--bootstrap", type=int, default=2000)
+    add_scenario_option(p)
+    p.add_argument("--seed", type=int, default=0, help="env.reset seed of every episode")
+    p.add_argument(
+        "--out-dir",
+        default=None,
+        help="where the submission files are written (default: results/ beside the store, see --db)",
+    )
+    p.add_argument("--format", choices=FORMATS, default="rich", help="leaderboard output format")
+    p.add_argument("--out", default=None, help="write the leaderboard to this file (default: stdout)")
+    p.add_argument("--bootstrap", type=int, default=2000, help="bootstrap replicates of each CI")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--split", choices=("test",), default="test", help=argparse.SUPPRESS)
 
 
+def benchmark_out_dir(args: argparse.Namespace, store: Store) -> pathlib.Path:
+    """Where ``benchmark`` writes its submission files: ``--out-dir``, else ``results/`` in the
+    store's folder (never the current directory by default)."""
+    return pathlib.Path(args.out_dir) if args.out_dir else store.path.parent / "results"
+
+
 def cmd_benchmark(args: argparse.Namespace) -> int:
-    """Every registered competitor on the standard test set -> local store -> leaderboard."""
+    """Every registered competitor on the standard test set -> local store -> leaderboard.
+
+    One progress bar runs over every (competitor, scenario) cell, with its ETA; each competitor's
+    scenarios go into one submission file (``<out-dir>/<name>.json``), verified and stored."""
+    from tqdm.auto import tqdm
+
     from drone_charger_marl.errors import CheckpointError
     from leaderboard.competitors import competitor_names, get_competitor
-    from leaderboard.submission import evaluate, write_submission
+    from leaderboard.evaluation import evaluate
+    from leaderboard.submission import write_submission
 
     store = _store(args)
-    refused = 0
+    out_dir = benchmark_out_dir(args, store)
+    print(f"store: {store.path}")
+    print(f"submission files: {out_dir}")
+    plan: list[tuple[str, list[str]]] = []
     for name in args.competitors or competitor_names():
         comp = get_competitor(name)
         scenarios = []
@@ -264,17 +265,34 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
                 f"note: skipping {name} on {', '.join(missing)}: its reference checkpoints are not shipped yet "
                 f"(train with `dcmarl sweep --competitors {name}`, then `dcmarl submit`)."
             )
-        if not scenarios:
-            continue
-        sub = evaluate(name, scenarios, "test", seed=args.seed)
-        path = pathlib.Path(args.out_dir) / f"{name}.json"
-        write_submission(sub, path)
-        ok, msg = submit_file(store, str(path))
-        if not ok and "exact duplicate" in msg:
-            print(f"{name}: already in the store ({msg.split(': ', 1)[1]})")
-        else:
-            print(msg, file=sys.stdout if ok else sys.stderr)
-            refused += not ok
+        if scenarios:
+            plan.append((name, scenarios))
+    refused = 0
+    cells = sum(len(scenarios) for _, scenarios in plan)
+    with tqdm(
+        total=cells, desc="benchmark", unit="cell", disable=args.no_progress, dynamic_ncols=True
+    ) as bar:
+        for name, scenarios in plan:
+            sub: dict[str, Any] | None = None
+            for s in scenarios:
+                bar.set_postfix_str(f"{name} {s}")
+                part = evaluate(name, [s], "test", seed=args.seed, progress=False)
+                if sub is None:
+                    sub = part
+                else:
+                    sub["results"].extend(part["results"])
+                bar.update()
+            assert sub is not None
+            path = out_dir / f"{name}.json"
+            write_submission(sub, path)
+            ok, msg = submit_file(store, str(path))
+            if not ok and "exact duplicate" in msg:
+                bar.write(f"{name}: already in the store ({msg.split(': ', 1)[1]}); wrote {path}")
+            else:
+                bar.write(f"wrote {path}; {msg}", file=sys.stdout if ok else sys.stderr)
+                refused += not ok
+    if args.out:
+        print(f"leaderboard: {args.out}")
     code = cmd_leaderboard(args)
     return EXIT_REFUSED if refused else code
 
@@ -297,30 +315,34 @@ def guarded(run: Command) -> Command:
 
 # ----------------------------------------------------------------------------------- reproduce
 def add_reproduce(p: argparse.ArgumentParser) -> None:
-    from drone_charger_marl.cli import int_range_list, scenario_list
-    from leaderboard.competitors import BUDGETS
-
-    p.add_argument("--budget", choices=list(BUDGETS), default="cpu")
-    p.add_argument("--seeds", type=seed_list, default=[0, 1, 2], help="comma-separated, e.g. 0,1,2")
+    p.add_argument("--budget", choices=list(BUDGETS), default="cpu", help="training budget of every cell")
+    p.add_argument("--seeds", type=seed_list, default="0,1,2", help="comma-separated training seeds")
     p.add_argument("--out", default="docs/reproduction", help="folder for report.md and the figures")
     p.add_argument(
         "--runs-dir",
         default="runs/reproduce",
         help="the sweep's cells and store (a rerun reuses finished cells)",
     )
-    p.add_argument("--competitors", type=name_list, default=None, help="comma-separated names (default: all)")
-    p.add_argument("--scenarios", type=scenario_list, default=list(C.SCENARIOS), help="names or 'all'")
+    p.add_argument(
+        "--competitors",
+        type=name_list,
+        default=None,
+        help="comma-separated names (default: every registered one)",
+    )
+    add_scenario_option(p)
     p.add_argument("--workers", type=int, default=2, help="local backend: worker processes")
-    p.add_argument("--backend", choices=("local", "ray"), default="local")
-    p.add_argument("--address", default=None, help="Ray cluster address (ray backend)")
+    p.add_argument("--backend", choices=("local", "ray"), default="local", help="where the cells run")
+    p.add_argument(
+        "--address", default=None, help="Ray cluster address (ray backend; default: start a local Ray)"
+    )
     p.add_argument(
         "--latent-scenarios",
         type=lambda v: [] if v == "none" else scenario_list(v),
-        default=["SA4", "SR4"],
+        default="SA4,SR4",
         help="scenarios of the latent-dimension study, or 'none'",
     )
-    p.add_argument("--latent-kappa1", type=int_range_list, default=list(range(1, 20)), help="e.g. 1-19")
-    p.add_argument("--latent-kappa2", type=int_range_list, default=list(range(1, 20)), help="e.g. 1-19")
+    p.add_argument("--latent-kappa1", type=int_range_list, default="1-19", help="sizes of z, e.g. 1-19")
+    p.add_argument("--latent-kappa2", type=int_range_list, default="1-19", help="sizes of x, e.g. 1-19")
     p.add_argument(
         "--latent-pretrain-steps", type=int, default=200, help="decoder steps per latent-study cell"
     )

@@ -15,8 +15,8 @@ from typing import Any
 import numpy as np
 
 from drone_charger_marl.constants import SCENARIOS
+from drone_charger_marl.protocol import KNOWLEDGE
 from leaderboard import scores
-from leaderboard.competitors import KNOWLEDGE
 
 RowKey = tuple[str, str, str | None]
 """(competitor, version, budget)."""

@@ -13,7 +13,6 @@ import dataclasses
 from collections.abc import Callable, Mapping, Sequence
 
 import numpy as np
-from scipy import stats
 
 from drone_charger_marl.errors import ConfigError
 
@@ -25,6 +24,14 @@ CONFIDENCE = 0.95
 
 Strata = Mapping[str, np.ndarray]
 """stratum (scenario) -> (seeds, deployments) scores of one competitor."""
+
+
+def _trim_mean(values: np.ndarray, axis: int | None = None) -> np.ndarray:
+    """``scipy.stats.trim_mean`` at ``IQM_TRIM``, imported here: scipy.stats takes about a second
+    to import, which the CLI's ``--help`` and the table's format list must not pay."""
+    from scipy import stats
+
+    return stats.trim_mean(values, IQM_TRIM, axis=axis)
 
 
 def optimum_lookup() -> Callable[[str], float] | None:
@@ -52,7 +59,7 @@ def iqm(values: np.ndarray) -> float:
     values = np.asarray(values, dtype=np.float64).ravel()
     if values.size == 0:
         raise ConfigError("iqm of an empty array is undefined.")
-    return float(stats.trim_mean(values, IQM_TRIM))
+    return float(_trim_mean(values))
 
 
 def _check_strata(strata: Strata) -> None:
@@ -118,7 +125,7 @@ def stratified_bootstrap(
         means += sample.mean(axis=1)
         pooled.append(sample)
     means /= len(strata)
-    iqms = stats.trim_mean(np.concatenate(pooled, axis=1), IQM_TRIM, axis=1)
+    iqms = _trim_mean(np.concatenate(pooled, axis=1), axis=1)
     q = [(1.0 - confidence) / 2.0 * 100.0, (1.0 + confidence) / 2.0 * 100.0]
     lo_m, hi_m = np.percentile(means, q)
     lo_i, hi_i = np.percentile(iqms, q)

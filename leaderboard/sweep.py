@@ -6,8 +6,8 @@ results arrive. A cell is finished when its submission file exists and is in the
 rerunning a sweep skips finished cells (resumable), and a cell whose file exists but did
 not reach the store is only verified and submitted again. A cell whose folder holds an
 earlier training attempt (interrupted, or finished without a submission) calls ``train`` with
-``resume=True`` when it takes that argument (every built-in learner does): the run continues
-from its checkpoint, and a finished run returns at once; a ``train`` without it starts over.
+``TrainOptions(resume=True)``: the run continues from its checkpoint, and a finished run
+returns at once (a plugin that cannot resume decides itself, e.g. starts over).
 With ``train=False`` no learned cell runs: those without a submission file are reported as
 "missing" (a report from what has finished so far, while trainings run elsewhere).
 
@@ -28,10 +28,12 @@ from typing import Any
 from tqdm.auto import tqdm
 
 from drone_charger_marl.errors import CheckpointError, ConfigError, SubmissionError
+from drone_charger_marl.protocol import Competitor, TrainOptions, get_budget
 from drone_charger_marl.standard_set import check_scenario
-from leaderboard.competitors import Competitor, get_budget, get_competitor, train_accepts
+from leaderboard.competitors import get_competitor, registry
+from leaderboard.evaluation import evaluate
 from leaderboard.store import Store
-from leaderboard.submission import evaluate, read_submission, write_submission
+from leaderboard.submission import read_submission, write_submission
 from leaderboard.verify import verify_submission
 
 BACKENDS = ("local", "ray")
@@ -94,12 +96,9 @@ def run_cell(competitor: Competitor, cell: SweepCell, out_dir: str) -> str:
     if competitor.is_learned:
         if competitor.train is None or cell.budget is None:
             raise CheckpointError(f"cell {cell.label()}: learned competitor without train() or budget.")
-        args = (cell.scenario, get_budget(cell.budget), cell.seed, cdir)
-        kwargs: dict[str, Any] = {"progress": False} if train_accepts(competitor.train, "progress") else {}
-        # an interrupted or finished earlier attempt is continued, never redone, when train() can resume
-        if _holds_training(cdir) and train_accepts(competitor.train, "resume"):
-            kwargs["resume"] = True
-        checkpoint = str(competitor.train(*args, **kwargs))
+        # an interrupted or finished earlier attempt is continued, never redone
+        options = TrainOptions(progress=False, resume=_holds_training(cdir))
+        checkpoint = str(competitor.train(cell.scenario, get_budget(cell.budget), cell.seed, cdir, options))
     sub = evaluate(
         competitor,
         [cell.scenario],
@@ -121,7 +120,7 @@ def _holds_training(cdir: pathlib.Path) -> bool:
 
 def _submit_file(store: Store, cell: SweepCell, path: pathlib.Path) -> CellOutcome:
     try:
-        verified = verify_submission(read_submission(path))
+        verified = verify_submission(read_submission(path), registered=registry())
         if store.has_digest(verified.digest):
             return CellOutcome(cell, "duplicate", "already in the store")
         store.add(verified)
@@ -134,7 +133,7 @@ def _finished(store: Store, path: pathlib.Path) -> bool:
     if not path.exists():
         return False
     try:
-        return store.has_digest(verify_submission(read_submission(path)).digest)
+        return store.has_digest(verify_submission(read_submission(path), registered=registry()).digest)
     except SubmissionError:
         return False
 

@@ -175,29 +175,86 @@ def png_data_uri(png: bytes) -> str:
     return "data:image/png;base64," + base64.b64encode(png).decode("ascii")
 
 
-def to_html(rows: list[LeaderboardRow], figures: dict[str, bytes] | None = None) -> str:
-    """One self-contained page: no external CSS, scripts or images."""
-    cols = [display_columns(r) for r in rows]
-    heads = list(cols[0]) if cols else []
+HTML_MAX_COLUMNS = 12
+"""The widest table of the HTML board has at most this many columns, so it fits 1,280 px."""
+HTML_MAIN = (
+    "rank",
+    "competitor",
+    "kind",
+    "knowledge",
+    "budget",
+    "seeds",
+    "norm. score [95% CI]",
+    "IQM",
+    f"P(>{BASELINE})",
+    "obj x1e3",
+    "success",
+    "time",
+)
+"""The HTML board's ranking table; the rest of ``display_columns`` is behind a ``<details>`` toggle."""
+HTML_DETAILS = (
+    ("Mean objective x1000 per scenario", ("competitor", *SCENARIOS)),
+    (
+        "Completion time split (successful episodes) and provenance",
+        ("competitor", "time", "flight", "obs", "chg", "wait", "version", "verified", "date"),
+    ),
+)
+HTML_STYLE = (
+    "body{font-family:system-ui,sans-serif;margin:1.5em auto;max-width:1240px;padding:0 12px;color:#222}"
+    "h1{font-size:1.6em}h2{font-size:1.2em;margin-top:1.5em}"
+    "table{border-collapse:collapse;font-size:14px;margin:0.5em 0}"
+    "th,td{border:1px solid #ccc;padding:4px 8px;text-align:right;white-space:nowrap}"
+    "th{background:#f0f0f0}"
+    ".ranking td:nth-child(n+2):nth-child(-n+5),.ranking th:nth-child(n+2):nth-child(-n+5),"
+    ".detail td:first-child,.detail th:first-child{text-align:left}"
+    "tr.oracle{font-style:italic;color:#666}"
+    "details{margin:1em 0}summary{cursor:pointer;font-weight:600}"
+    "figure{margin:1.5em 0}img{width:100%;max-width:1200px;height:auto}"
+    "figcaption{font-size:14px;color:#333;max-width:1200px}"
+)
+
+
+def _html_table(
+    rows: list[LeaderboardRow], cols: list[dict[str, str]], heads: tuple[str, ...], cls: str
+) -> str:
     body = ["<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in heads) + "</tr>"]
     for r, c in zip(rows, cols):
-        cls = ' class="oracle"' if r.is_oracle else ""
-        body.append(f"<tr{cls}>" + "".join(f"<td>{html.escape(c[h])}</td>" for h in heads) + "</tr>")
+        oracle = ' class="oracle"' if r.is_oracle else ""
+        shown = {**c, "competitor": c["competitor"] if "version" in heads else f"{r.competitor} {r.version}"}
+        if r.is_oracle and "version" not in heads:
+            shown["competitor"] += f" {ORACLE_MARK}"
+        body.append(f"<tr{oracle}>" + "".join(f"<td>{html.escape(shown[h])}</td>" for h in heads) + "</tr>")
+    return f'<table class="{cls}">{"".join(body)}</table>'
+
+
+def to_html(
+    rows: list[LeaderboardRow],
+    figures: dict[str, bytes] | None = None,
+    captions: dict[str, str] | None = None,
+) -> str:
+    """One self-contained page (no external CSS, scripts or images) that fits a 1,280 px window:
+    the ranking table (``HTML_MAIN``, at most ``HTML_MAX_COLUMNS`` columns), the per-scenario
+    objectives and the time split behind a ``<details>`` toggle, the notes, then each figure at
+    full width with its caption (``captions[name]``, else the name)."""
+    cols = [display_columns(r) for r in rows]
+    main = _html_table(rows, cols, HTML_MAIN, "ranking") if rows else "<table></table>"
+    details = "".join(
+        f"<details><summary>{html.escape(title)}</summary>{_html_table(rows, cols, heads, 'detail')}</details>"
+        for title, heads in HTML_DETAILS
+        if rows
+    )
     figs = "".join(
-        f'<figure><img alt="{html.escape(name)}" src="{png_data_uri(png)}"><figcaption>{html.escape(name)}'
-        "</figcaption></figure>"
-        for name, png in (figures or {}).items()
+        f'<figure><img alt="{html.escape(name)}" src="{png_data_uri(png)}"><figcaption><b>Figure {k}.</b> '
+        f"{html.escape((captions or {}).get(name, name))}</figcaption></figure>"
+        for k, (name, png) in enumerate((figures or {}).items(), 1)
     )
     note_html = "".join(f"<li>{html.escape(n)}</li>" for n in notes(rows))
     return (
         '<!DOCTYPE html>\n<html lang="en"><head><meta charset="utf-8">'
-        f"<title>drone-charger-marl leaderboard (SPEC {SPEC_VERSION})</title><style>"
-        "body{font-family:sans-serif;margin:2em}table{border-collapse:collapse;font-size:13px}"
-        "th,td{border:1px solid #ccc;padding:3px 6px;text-align:right}th{background:#f0f0f0}"
-        "tr.oracle{font-style:italic;color:#666}figure{display:inline-block;margin:1em}"
-        "img{max-width:640px}</style></head><body>"
+        '<meta name="viewport" content="width=device-width, initial-scale=1">'
+        f"<title>drone-charger-marl leaderboard (SPEC {SPEC_VERSION})</title><style>{HTML_STYLE}</style></head><body>"
         f"<h1>drone-charger-marl leaderboard (SPEC {SPEC_VERSION}, test split)</h1>"
-        f"<table>{''.join(body)}</table><ul>{note_html}</ul>{figs}</body></html>\n"
+        f"{main}{details}<ul>{note_html}</ul>{'<h2>Figures</h2>' if figs else ''}{figs}</body></html>\n"
     )
 
 
@@ -210,10 +267,15 @@ RENDERERS: dict[str, Callable[[list[LeaderboardRow]], Any]] = {
 }
 
 
-def render(rows: list[LeaderboardRow], fmt: str, figures: dict[str, bytes] | None = None) -> Any:
+def render(
+    rows: list[LeaderboardRow],
+    fmt: str,
+    figures: dict[str, bytes] | None = None,
+    captions: dict[str, str] | None = None,
+) -> Any:
     """The leaderboard in ``fmt`` (one of ``FORMATS``): a string, or a rich Table for ``rich``."""
     if fmt not in RENDERERS:
         raise UnknownNameError(f"format ({fmt!r}) is not one of {list(FORMATS)}.")
     if fmt == "html":
-        return to_html(rows, figures)
+        return to_html(rows, figures, captions)
     return RENDERERS[fmt](rows)

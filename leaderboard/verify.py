@@ -2,7 +2,10 @@
 metric, refuse anything that is off with one clear line.
 
 Nothing a submitter claims is trusted: the store keeps the recomputed metrics, and the
-claimed ones must match them to ``REL_TOL`` relative.
+claimed ones must match them to ``REL_TOL`` relative. Part of the referee: it imports the env
+only, never the competitor registry or a learner; a caller that knows the registered
+competitors passes them (``registered=``) so that a registered name cannot claim another kind
+or knowledge class.
 """
 
 from __future__ import annotations
@@ -11,14 +14,15 @@ import dataclasses
 import hashlib
 import json
 import math
+from collections.abc import Mapping
 from typing import Any
 
 from drone_charger_marl.constants import SPEC_VERSION
 from drone_charger_marl.episodes import replay_stages
 from drone_charger_marl.errors import InvalidActionError, InvalidActionTypeError, SubmissionError
+from drone_charger_marl.protocol import BUDGETS, KINDS, KNOWLEDGE, Competitor
 from drone_charger_marl.simulator import METRIC_KEYS
 from drone_charger_marl.standard_set import load_deployments
-from leaderboard.competitors import BUDGETS, COMPETITORS, KINDS, KNOWLEDGE, load_plugins
 from leaderboard.submission import SUBMISSION_FORMAT
 
 REL_TOL = 1e-9
@@ -118,14 +122,18 @@ def _field(sub: dict[str, Any], key: str, rule: str, ok: Any) -> Any:
     return value
 
 
-def verify_submission(sub: Any) -> VerifiedSubmission:
+def verify_submission(sub: Any, *, registered: Mapping[str, Competitor] | None = None) -> VerifiedSubmission:
     """Replay and check ``sub`` (a parsed SPEC 8 submission); refuse with ``SubmissionError``.
 
-    Refused: wrong format tag or spec version, bad header fields (``knowledge`` missing, not
-    one of ``KNOWLEDGE`` or not the registered competitor's class among them), unknown (scenario,
-    split), a (scenario, split) named twice, unknown/duplicated/missing deployments,
-    malformed stages, NaN/inf anywhere, missing or unreproduced metrics. A trace that
-    stops before the episode ends replays as an abandoned failure (objective 0).
+    Refused: wrong format tag or spec version, bad header fields (``knowledge`` missing or not
+    one of ``KNOWLEDGE``; ``kind`` or ``knowledge`` other than those of the competitor of that
+    name in ``registered``), unknown (scenario, split), a (scenario, split) named twice,
+    unknown/duplicated/missing deployments, malformed stages, NaN/inf anywhere, missing or
+    unreproduced metrics. A trace that stops before the episode ends replays as an abandoned
+    failure (objective 0).
+
+    ``registered``: the registered competitors by name (``leaderboard.competitors.registry()``,
+    what ``dcmarl submit`` and the sweeps pass); None checks every name as unregistered.
     """
     if not isinstance(sub, dict):
         raise SubmissionError(f"a submission must be a JSON object, got {type(sub).__name__}.")
@@ -147,17 +155,16 @@ def verify_submission(sub: Any) -> VerifiedSubmission:
         raise SubmissionError(
             f"submission field 'budget' ({budget!r}) must be null or one of {list(BUDGETS)}."
         )
-    load_plugins()
-    registered = COMPETITORS.get(name)
-    kind = sub.get("kind", registered.kind if registered else None)
+    entry = (registered or {}).get(name)
+    kind = sub.get("kind", entry.kind if entry else None)
     if kind not in KINDS:
         raise SubmissionError(f"submission field 'kind' ({kind!r}) must be one of {list(KINDS)}.")
-    if registered is not None and kind != registered.kind:
+    if entry is not None and kind != entry.kind:
         raise SubmissionError(
             f"submission field 'kind' ({kind!r}) contradicts the registered competitor {name!r} "
-            f"(kind {registered.kind!r})."
+            f"(kind {entry.kind!r})."
         )
-    knowledge = _knowledge(sub, name, registered)
+    knowledge = _knowledge(sub, name, entry)
     results = _field(
         sub,
         "results",
@@ -175,7 +182,7 @@ def verify_submission(sub: Any) -> VerifiedSubmission:
     )
 
 
-def _knowledge(sub: dict[str, Any], name: str, registered: Any) -> str:
+def _knowledge(sub: dict[str, Any], name: str, registered: Competitor | None) -> str:
     """The submission's declared knowledge class: present (SPEC v1.1), one of ``KNOWLEDGE``, and
     the registered competitor's own class for a registered name."""
     allowed = list(KNOWLEDGE)

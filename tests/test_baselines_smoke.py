@@ -6,6 +6,7 @@ Parametrised over the registry's learned entries, so a new learned competitor is
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import pathlib
 
@@ -15,10 +16,11 @@ import torch
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import CheckpointError, ConfigError
 from drone_charger_marl.standard_set import load_deployments
-from leaderboard.competitors import Budget, competitor_names, get_competitor
+from leaderboard.competitors import Budget, TrainOptions, competitor_names, get_competitor
 
 LEARNED = [n for n in competitor_names() if get_competitor(n).is_learned]
-SMOKE = Budget("smoke", 300, "a few hundred steps: the test budget")
+SMOKE = Budget("smoke", 800, "a few hundred steps (HaDMC: 500 of R_pi, then 300): the test budget")
+CPU = TrainOptions(device="cpu", progress=False)
 
 
 @pytest.fixture(autouse=True)
@@ -32,11 +34,11 @@ def _one_thread():
 @pytest.mark.parametrize("name", LEARNED)
 def test_train_evaluate_replay(name: str, tmp_path) -> None:
     comp = get_competitor(name)
-    checkpoint = comp.train("SA1", SMOKE, 0, tmp_path / "run", device="cpu", resume=False, progress=False)
+    checkpoint = comp.train("SA1", SMOKE, 0, tmp_path / "run", CPU)
     assert (tmp_path / "run" / "metrics.csv").is_file()
     policy_bytes = pathlib.Path(checkpoint).read_bytes()
     # resuming a finished run (what a rerun sweep does) returns its policy without training more
-    again_path = comp.train("SA1", SMOKE, 0, tmp_path / "run", device="cpu", resume=True, progress=False)
+    again_path = comp.train("SA1", SMOKE, 0, tmp_path / "run", dataclasses.replace(CPU, resume=True))
     assert pathlib.Path(again_path) == pathlib.Path(checkpoint)
     assert pathlib.Path(checkpoint).read_bytes() == policy_bytes, f"{name} retrained a finished run"
     policy = comp.make_policy("SA1", str(checkpoint))
@@ -56,9 +58,9 @@ def test_train_evaluate_replay(name: str, tmp_path) -> None:
 @pytest.mark.parametrize("name", [n for n in ("DQN", "HPPO", "HyAR") if n in LEARNED])
 def test_existing_run_needs_resume(name: str, tmp_path) -> None:
     comp = get_competitor(name)
-    comp.train("SA1", Budget("smoke", 150), 0, tmp_path, device="cpu", resume=False, progress=False)
+    comp.train("SA1", Budget("smoke", 150), 0, tmp_path, CPU)
     with pytest.raises(ConfigError, match="resume"):
-        comp.train("SA1", Budget("smoke", 150), 0, tmp_path, device="cpu", resume=False, progress=False)
+        comp.train("SA1", Budget("smoke", 150), 0, tmp_path, CPU)
 
 
 @pytest.mark.parametrize("name", [n for n in ("DQN", "TD3", "PPO-Mask", "HPPO", "HyAR") if n in LEARNED])
@@ -69,30 +71,7 @@ def test_wrong_checkpoint_is_refused(name: str, tmp_path) -> None:
         get_competitor(name).make_policy("SA1", str(bogus))
 
 
-def test_hppo_resume_repeats_the_uninterrupted_run(tmp_path, monkeypatch) -> None:
-    from baselines.hppo.config import budget_config
-    from baselines.hppo.train import HPPORun
-
-    cfg = budget_config("smoke", 500)
-    HPPORun("SA1", cfg, 3, tmp_path / "a").train()
-    calls = []
-    original = HPPORun.checkpoint
-
-    def interrupted(self) -> None:
-        original(self)
-        calls.append(self.counters["steps"])
-        if len(calls) == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(HPPORun, "checkpoint", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        HPPORun("SA1", cfg, 3, tmp_path / "b").train()
-    monkeypatch.setattr(HPPORun, "checkpoint", original)
-    HPPORun("SA1", cfg, 3, tmp_path / "b").train(resume=True)
-    a = torch.load(tmp_path / "a" / "final.pt", weights_only=True)
-    b = torch.load(tmp_path / "b" / "final.pt", weights_only=True)
-    assert calls[0] < a["steps"] == b["steps"]
-    assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
+# HPPO's and PPO-Mask's exact resume (the PPO core): tests/test_ppo_core.py.
 
 
 def test_hyar_resume_repeats_the_uninterrupted_run(tmp_path, monkeypatch) -> None:

@@ -8,15 +8,16 @@ import functools
 import pytest
 
 from baselines import sb3_agents
-from baselines.hppo import config as hppo_config
 from baselines.hyar import config as hyar_config
+from baselines.ppo import config as ppo_config
 from drone_charger_marl.errors import ConfigError
 from hadmc import config as hadmc_config
 
 BUILDERS = {
     "HaDMC": hadmc_config.budget_config,
     "HyAR": hyar_config.budget_config,
-    "HPPO": hppo_config.budget_config,
+    "HPPO": functools.partial(ppo_config.budget_config, name="HPPO"),
+    "PPO-Mask": functools.partial(ppo_config.budget_config, name="PPO-Mask"),
     "TD3": functools.partial(sb3_agents.budget_config, "TD3"),
     "DQN": functools.partial(sb3_agents.budget_config, "DQN"),
 }

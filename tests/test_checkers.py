@@ -53,7 +53,8 @@ def test_gymnasium_make_ids():
         env = gymnasium.make(env_id, scenario="SA1", split="test")
         obs, info = env.reset(seed=3)
         assert env.observation_space.contains(obs)
-        assert info["action_mask"].shape == (8,)
+        expected = {dcm.JOINT_ID: (8,), dcm.JOINT_DISCRETE_ID: (24,)}.get(env_id)  # the space's own
+        assert info["action_mask"].shape == expected if expected else "action_mask" not in info
         env.step(env.action_space.sample())
 
 

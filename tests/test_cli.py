@@ -1,4 +1,5 @@
-"""The dcmarl command line: scenarios, evaluate (GRD), render."""
+"""The dcmarl command line (``leaderboard.cli``): scenarios, evaluate (GRD), render, and a
+``--help`` that imports no learner."""
 
 from __future__ import annotations
 
@@ -9,9 +10,9 @@ import sys
 
 import pytest
 
-from drone_charger_marl.cli import main
 from drone_charger_marl.episodes import replay_stages
 from drone_charger_marl.standard_set import get_deployment
+from leaderboard.cli import main
 
 
 def test_scenarios_table(capsys):
@@ -55,7 +56,34 @@ def test_render_png(tmp_path):
 def test_console_script_runs():
     res = subprocess.run(["dcmarl", "--help"], capture_output=True, text=True, check=False)
     assert res.returncode == 0 and "evaluate" in res.stdout
+    res = subprocess.run([sys.executable, "-m", "leaderboard.cli", "--help"], capture_output=True, text=True)
+    assert res.returncode == 0 and "evaluate" in res.stdout
+
+
+HELP_PROBE = """
+import contextlib, io, json, sys
+from leaderboard.cli import COMMANDS, main
+HEAVY = ("torch", "scipy.stats", "matplotlib", "baselines", "hadmc", "stable_baselines3", "leaderboard.competitors")
+leaks = {}
+for argv in [["--help"]] + [[name, "--help"] for name in COMMANDS]:
+    with contextlib.redirect_stdout(io.StringIO()), contextlib.suppress(SystemExit):
+        main(argv)
+    leaks[" ".join(argv)] = [m for m in HEAVY if m in sys.modules]
+print(json.dumps(leaks))
+"""
+
+
+def test_help_of_dcmarl_and_of_every_subcommand_imports_no_learner_torch_scipy_or_matplotlib():
+    """``--help`` is argparse alone: each command imports what it needs when it runs."""
+    res = subprocess.run([sys.executable, "-c", HELP_PROBE], capture_output=True, text=True, check=True)
+    leaks = json.loads(res.stdout)
+    assert len(leaks) == 13 and "train --help" in leaks
+    assert all(not loaded for loaded in leaks.values()), {k: v for k, v in leaks.items() if v}
     res = subprocess.run(
-        [sys.executable, "-m", "drone_charger_marl.cli", "--help"], capture_output=True, text=True
+        [sys.executable, "-X", "importtime", "-m", "leaderboard.cli", "sweep", "--help"],
+        capture_output=True,
+        text=True,
     )
-    assert res.returncode == 0
+    assert res.returncode == 0 and "--backend" in res.stdout
+    imported = {line.rsplit("|", 1)[-1].strip() for line in res.stderr.splitlines()}
+    assert not imported & {"torch", "scipy.stats", "matplotlib", "hadmc", "baselines"}

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-import drone_charger_marl.cli as cli
+import leaderboard.cli as cli
 from baselines.common.seeding import make_generators
 from baselines.common.time_map import TimeMap
 from drone_charger_marl.episodes import replay_stages, run_episode
@@ -424,3 +424,19 @@ class _Staller:
 
     def update(self, replay):
         return {}
+
+
+@pytest.mark.parametrize("variant", ["full", "no_aae"])
+def test_a_run_on_two_threads_repeats_the_one_thread_run_bit_for_bit(tmp_path, variant: str) -> None:
+    """Why ``dcmarl train`` may give HaDMC every core: its numbers do not depend on the thread count."""
+    cfg = HaDMCConfig(**{**TINY, "variant": variant})
+    runs = [
+        train_hadmc("SA1", cfg, 0, tmp_path / f"t{n}", device="cpu", progress=False, threads=n)
+        for n in (1, 2)
+    ]
+    torch.set_num_threads(1)
+    one, two = (HaDMCPolicy(r.policy_path.with_name("policy_last.pt")) for r in runs)
+    for a, b in ((one.actor, two.actor), (one.decoder, two.decoder)):
+        sa, sb = a.state_dict(), b.state_dict()
+        assert all(torch.equal(sa[k], sb[k]) for k in sa)
+    assert (tmp_path / "t1" / "metrics.csv").read_text().count("\n") > 5

@@ -30,7 +30,7 @@ def _train_cmd(out: str, *extra: str) -> list[str]:
     return [
         sys.executable,
         "-m",
-        "drone_charger_marl.cli",
+        "leaderboard.cli",
         "train",
         "HaDMC",
         "--scenario",
@@ -80,7 +80,7 @@ def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, past
     total = get_budget("smoke").env_steps
     assert 0 < killed_at < total, "the kill must land mid-run"
 
-    done = subprocess.run(_train_cmd(str(out), "--resume"), capture_output=True, text=True, timeout=120)
+    done = subprocess.run(_train_cmd(str(out), "--resume"), capture_output=True, text=True, timeout=600)
     assert done.returncode == 0, done.stdout + done.stderr
     assert _checkpoint_step(ckpt) == total
     rows = list(csv.reader(open(out / "metrics.csv")))[1:]

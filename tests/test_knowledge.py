@@ -33,9 +33,9 @@ from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.standard_set import get_deployment
 from leaderboard import competitors as reg
 from leaderboard.competitors import COMPETITORS, KNOWLEDGE, Competitor
+from leaderboard.evaluation import evaluate
 from leaderboard.ranking import build_rows
 from leaderboard.store import SCHEMA_VERSION, Store
-from leaderboard.submission import evaluate
 from leaderboard.table import FORMATS, render
 from leaderboard.verify import verify_submission
 
@@ -176,8 +176,8 @@ def test_bad_knowledge_is_refused_and_the_store_is_byte_identical(case, tmp_path
     before = st.path.read_bytes()
     tamper, expected = REFUSED[case]
     tamper(other)
-    with pytest.raises(SubmissionError) as err:
-        st.add(verify_submission(other))
+    with pytest.raises(SubmissionError) as err:  # checked against the registry, as `dcmarl submit` does
+        st.add(verify_submission(other, registered=reg.registry()))
     message = str(err.value)
     assert all(e in message for e in expected), message
     assert "\n" not in message
@@ -191,7 +191,7 @@ def test_an_unregistered_competitor_declares_its_own_class(tmp_path, grd_sub):
 
 
 def test_cli_refuses_a_file_without_knowledge_in_one_line(tmp_path, grd_sub, capsys):
-    from drone_charger_marl.cli import main
+    from leaderboard.cli import main
 
     old = copy.deepcopy(grd_sub)
     del old["knowledge"]

@@ -5,18 +5,27 @@ from __future__ import annotations
 
 import json
 import pathlib
+import re
 import textwrap
 
 import pytest
 from test_leaderboard_sweep import TOY, toy_policy, toy_train
 
 from drone_charger_marl import constants as C
-from drone_charger_marl.cli import main
 from drone_charger_marl.episodes import replay_stages, run_episode
 from drone_charger_marl.errors import CheckpointError, CompetitorPluginError, ConfigError, UnknownNameError
 from drone_charger_marl.standard_set import get_deployment
 from leaderboard import competitors as reg
-from leaderboard.competitors import BUDGETS, COMPETITORS, Budget, Competitor, get_budget, get_competitor
+from leaderboard.cli import main
+from leaderboard.competitors import (
+    BUDGETS,
+    COMPETITORS,
+    Budget,
+    Competitor,
+    TrainOptions,
+    get_budget,
+    get_competitor,
+)
 from leaderboard.store import Store
 
 
@@ -123,20 +132,49 @@ def toy_registered(monkeypatch):
     monkeypatch.setitem(COMPETITORS, "Toy", TOY)
 
 
-def test_cli_trains_a_plugin_whose_train_takes_only_the_four_arguments(tmp_path, toy_registered, capsys):
+def test_cli_passes_every_train_flag_to_a_plugin_in_one_options_argument(tmp_path, toy_registered, capsys):
     out = tmp_path / "toy"
-    assert main(["train", "Toy", "--scenario", "SA1", "--budget", "smoke", "--out", str(out)]) == 0
+    argv = ["train", "Toy", "--scenario", "SA1", "--budget", "smoke", "--out", str(out), "--threads", "2"]
+    assert main(argv) == 0  # Toy ignores the threads it has no use for
     assert json.loads((out / "toy.json").read_text())["tau"] in (4.0, 6.0, 8.0)
-    for extra, flag in ((["--threads", "2"], "--threads"), (["--set", "lr=0.1"], "--set lr")):
-        other = tmp_path / "other"
-        assert main(["train", "Toy", "--scenario", "SA1", "--out", str(other), *extra]) == 2
-        assert f"{flag}: Toy's train() takes no" in capsys.readouterr().err and not other.exists()
+    other = tmp_path / "other"
+    assert main(["train", "Toy", "--scenario", "SA1", "--out", str(other), "--set", "lr=0.1"]) == 2
+    assert "overrides ['lr']: Toy has no config field to override" in capsys.readouterr().err
+    assert not other.exists()  # a refused run leaves no folder behind
+
+
+def test_a_train_without_the_options_argument_is_refused_when_registered(tmp_path):
+    def four_argument_train(scenario, budget, seed, out_dir):  # the protocol before TrainOptions
+        return out_dir / "x.json"
+
+    with pytest.raises(ConfigError) as err:
+        Competitor("Old", "learned", "1", toy_policy, train=four_argument_train, knowledge="none")
+    message = str(err.value)
+    assert "train of competitor 'Old' takes (scenario, budget, seed, out_dir)" in message
+    assert "train(scenario, budget, seed, out_dir, options)" in message
+
+
+def test_train_options_are_checked_and_copied():
+    assert TrainOptions() == TrainOptions("auto", 1, False, True, {})
+    overrides = {"lr": 0.1}
+    options = TrainOptions(overrides=overrides)
+    overrides["lr"] = 1.0
+    assert options.overrides == {"lr": 0.1}
+    for bad, field in (
+        ({"threads": 0}, "threads (0)"),
+        ({"threads": True}, "threads (True)"),
+        ({"device": ""}, "device ('')"),
+        ({"resume": "yes"}, "resume ('yes')"),
+        ({"overrides": [("lr", 1)]}, "overrides ("),
+    ):
+        with pytest.raises(ConfigError, match=re.escape(field)):
+            TrainOptions(**bad)
 
 
 def test_evaluate_learned_from_checkpoint_then_submit(tmp_path, toy_registered, capsys):
     for s in ("SA1", "SR1"):
         (tmp_path / s).mkdir()
-        toy_train(s, BUDGETS["smoke"], 0, tmp_path / s)
+        toy_train(s, BUDGETS["smoke"], 0, tmp_path / s, TrainOptions())
     out, db = tmp_path / "toy.json", str(tmp_path / "lb.sqlite")
     ckpt = str(tmp_path / "{scenario}" / "toy.json")
     args = [
@@ -247,7 +285,7 @@ def test_a_file_that_is_not_a_store_is_a_one_line_error(tmp_path, capsys):
 
 def test_reference_checkpoint_submissions_record_the_cpu_budget():
     from leaderboard.competitors import COMPETITORS, REFERENCE_BUDGET
-    from leaderboard.submission import evaluate
+    from leaderboard.evaluation import evaluate
 
     shipped = [
         c

@@ -7,6 +7,7 @@ import copy
 import csv
 import io
 import json
+from html.parser import HTMLParser
 
 import numpy as np
 import pytest
@@ -15,10 +16,19 @@ from drone_charger_marl.episodes import replay_stages
 from drone_charger_marl.errors import ConfigError, UnknownNameError
 from drone_charger_marl.standard_set import get_deployment
 from leaderboard import plots, scores
+from leaderboard.evaluation import evaluate
 from leaderboard.ranking import build_rows
 from leaderboard.store import Store
-from leaderboard.submission import evaluate
-from leaderboard.table import FORMATS, ORACLE_MARK, render, to_html
+from leaderboard.table import (
+    FORMATS,
+    HTML_DETAILS,
+    HTML_MAIN,
+    HTML_MAX_COLUMNS,
+    ORACLE_MARK,
+    display_columns,
+    render,
+    to_html,
+)
 from leaderboard.verify import verify_submission
 
 
@@ -206,6 +216,90 @@ def test_html_is_self_contained_with_figures(filled):
     assert page.startswith("<!DOCTYPE html>") and page.count("data:image/png;base64,") == 4
     assert "http://" not in page and "https://" not in page and "<script" not in page
     assert 'class="oracle"' in page
+
+
+class _Layout(HTMLParser):
+    """Cells per table row, <details> count, figure captions: the board's layout without a browser."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.widest: list[int] = []  # per table: the most cells in one row
+        self.details = 0
+        self.captions: list[str] = []
+        self._row = 0
+        self._caption: list[str] | None = None
+
+    def handle_starttag(self, tag: str, attrs: list) -> None:
+        if tag == "table":
+            self.widest.append(0)
+        elif tag == "tr":
+            self._row = 0
+        elif tag in ("td", "th"):
+            self._row += 1
+            self.widest[-1] = max(self.widest[-1], self._row)
+        elif tag == "details":
+            self.details += 1
+        elif tag == "figcaption":
+            self._caption = []
+
+    def handle_endtag(self, tag: str) -> None:
+        if tag == "figcaption" and self._caption is not None:
+            self.captions.append("".join(self._caption))
+            self._caption = None
+
+    def handle_data(self, data: str) -> None:
+        if self._caption is not None:
+            self._caption.append(data)
+
+
+def test_html_fits_1280_px_with_details_and_captions(filled):
+    """The layout check behind docs/leaderboard.md's screenshot command: no table wider than
+    HTML_MAX_COLUMNS columns, per-scenario detail behind <details>, a page width cap, and a caption
+    that says what each figure plots."""
+    rows = build_rows(filled.episodes(), fake_optimum, n_boot=100)
+    figs = {k: plots.png_bytes(f) for k, f in plots.summary_figures(filled, fake_optimum).items()}
+    page = to_html(rows, figs, plots.CAPTIONS)
+    layout = _Layout()
+    layout.feed(page)
+    assert HTML_MAX_COLUMNS == 12 and max(layout.widest) <= HTML_MAX_COLUMNS, layout.widest
+    assert layout.details == 2 and "<summary>Mean objective x1000 per scenario</summary>" in page
+    assert "max-width:1240px" in page and "img{width:100%;max-width:1200px" in page
+    assert len(layout.captions) == 4
+    for name, caption in zip(figs, layout.captions):
+        assert caption.endswith(plots.CAPTIONS[name]) and len(plots.CAPTIONS[name]) > 80
+    every = display_columns(rows[0])
+    shown = set(HTML_MAIN) | {h for _, heads in HTML_DETAILS for h in heads}
+    assert shown == set(every)  # nothing of the wide table is lost
+
+
+def test_every_competitor_has_its_own_style_in_every_figure(filled):
+    builtins = [
+        "OPT",
+        "GRD",
+        "GRD-ED",
+        "HaDMC",
+        "HaDMC-AAE",
+        "HaDMC-ML",
+        "DQN",
+        "TD3",
+        "PPO-Mask",
+        "HPPO",
+        "HyAR",
+    ]
+    styles = plots.competitor_styles([*builtins, "Plugin1", "Plugin2", "Plugin3", "Plugin4"])
+    colours = [styles[n]["color"] for n in builtins]
+    assert len(set(colours)) == len(builtins) and styles["DQN"]["color"] != styles["TD3"]["color"]
+    assert len({(st["color"], st["hatch"]) for st in styles.values()}) == len(styles)
+    assert len({(st["color"], st["linestyle"], st["marker"]) for st in styles.values()}) == len(styles)
+    assert plots.competitor_styles(["TD3"])["TD3"] == styles["TD3"]  # the same colour on every board
+    figs = plots.summary_figures(filled, fake_optimum)
+    for name in ("objective", "time"):
+        ax = figs[name].axes[0]
+        bars = {c.get_label(): c.patches[0].get_facecolor() for c in ax.containers if hasattr(c, "patches")}
+        assert len(bars) == 3 and len(set(bars.values())) == 3, name
+        assert figs[name].get_size_inches()[0] * figs[name].dpi >= 1200  # readable in the board
+    lines = {ln.get_label(): (ln.get_color(), ln.get_marker()) for ln in figs["profile"].axes[0].get_lines()}
+    assert len(lines) == 3 and len(set(lines.values())) == 3
 
 
 def test_unknown_format():

@@ -16,8 +16,9 @@ import pytest
 
 from drone_charger_marl.errors import SubmissionError
 from leaderboard import store as store_mod
+from leaderboard.evaluation import evaluate
 from leaderboard.store import Store, default_db_path
-from leaderboard.submission import evaluate, write_submission
+from leaderboard.submission import write_submission
 from leaderboard.verify import verify_submission
 
 

@@ -15,7 +15,8 @@ import pytest
 
 from drone_charger_marl import DroneChargerParallelEnv, load_deployments
 from drone_charger_marl.episodes import run_episode
-from leaderboard.competitors import Budget, Competitor
+from drone_charger_marl.errors import ConfigError
+from drone_charger_marl.protocol import Budget, Competitor, TrainOptions
 from leaderboard.ranking import build_rows
 from leaderboard.store import Store
 from leaderboard.sweep import run_sweep
@@ -38,8 +39,13 @@ class ToyPolicy:
         return {"drone_0": (int(can_observe), np.array([self.tau])), "charger_0": (cp, np.array([60.0]))}
 
 
-def toy_train(scenario: str, budget: Budget, seed: int, out_dir: pathlib.Path) -> pathlib.Path:
-    """'Learns' the observation time: the best of a few on train deployments, within budget."""
+def toy_train(
+    scenario: str, budget: Budget, seed: int, out_dir: pathlib.Path, options: TrainOptions
+) -> pathlib.Path:
+    """'Learns' the observation time: the best of a few on train deployments, within budget.
+    Of ``options`` it has nothing to resume or override (device, threads, progress are moot)."""
+    if options.overrides:
+        raise ConfigError(f"overrides {sorted(options.overrides)}: Toy has no config field to override.")
     deployments, steps, best = load_deployments(scenario, "train"), 0, (-1.0, 4.0)
     rng = np.random.default_rng(seed)
     for tau in rng.permutation([4.0, 6.0, 8.0]):
@@ -64,7 +70,9 @@ TOY = Competitor(
 # ----------------------------------------------------------------------------------------------
 
 
-def broken_train(scenario: str, budget: Budget, seed: int, out_dir: pathlib.Path) -> pathlib.Path:
+def broken_train(
+    scenario: str, budget: Budget, seed: int, out_dir: pathlib.Path, options: TrainOptions
+) -> pathlib.Path:
     raise RuntimeError(f"no GPU for {scenario} seed {seed}")
 
 

@@ -12,8 +12,10 @@ import pytest
 from drone_charger_marl.errors import SubmissionError
 from drone_charger_marl.standard_set import load_deployments
 from leaderboard.commands import submit_file
+from leaderboard.competitors import registry
+from leaderboard.evaluation import evaluate
 from leaderboard.store import Store
-from leaderboard.submission import evaluate, parse_submission, read_submission, write_submission
+from leaderboard.submission import parse_submission, read_submission, write_submission
 from leaderboard.verify import verify_submission
 
 SCENARIOS = ["SA1", "SR1"]
@@ -186,8 +188,8 @@ def test_tampered_submission_is_refused_and_store_unchanged(case, honest, store)
     before = store.snapshot()
     sub = copy.deepcopy(honest)
     tamper(sub)
-    with pytest.raises(SubmissionError) as err:
-        store.add(verify_submission(sub))
+    with pytest.raises(SubmissionError) as err:  # checked against the registry, as `dcmarl submit` does
+        store.add(verify_submission(sub, registered=registry()))
     message = str(err.value)
     assert expected in message
     assert "\n" not in message
@@ -251,7 +253,7 @@ def test_extra_fields_are_kept(honest, tmp_path):
 
 
 def test_cli_refusal_is_one_line_without_traceback(tmp_path, honest, capsys):
-    from drone_charger_marl.cli import main
+    from leaderboard.cli import main
 
     good, bad = tmp_path / "good.json", tmp_path / "bad.json"
     write_submission(honest, good)
@@ -277,3 +279,17 @@ def test_submit_file_message_names_the_scores(tmp_path, honest):
     path.write_text(json.dumps(honest))
     ok, msg = submit_file(Store(tmp_path / "db.sqlite"), str(path))
     assert ok and "100 episodes replayed" in msg and "GRD 1.0" in msg
+
+
+def test_the_registered_kind_is_checked_against_the_registry_the_caller_passes(honest, tmp_path):
+    """The referee imports no registry: a bare ``verify_submission`` treats every name as
+    unregistered, and ``dcmarl submit`` (``submit_file``) passes the registry."""
+    posing = copy.deepcopy(honest)
+    _oracle_posing(posing)
+    assert verify_submission(posing).kind == "learned"
+    with pytest.raises(SubmissionError, match="contradicts the registered competitor 'GRD'"):
+        verify_submission(posing, registered=registry())
+    path = tmp_path / "posing.json"
+    write_submission(posing, path)
+    ok, message = submit_file(Store(tmp_path / "lb.sqlite"), str(path))
+    assert not ok and "contradicts the registered competitor 'GRD'" in message

@@ -176,7 +176,7 @@ def test_milp_two_stops_per_gap_matches_dp_slow(ident: str) -> None:
 
 
 def test_cli_solve_prints_the_schedule_and_renders(tmp_path, capsys) -> None:  # noqa: ANN001
-    from drone_charger_marl import cli
+    from leaderboard import cli
 
     out = tmp_path / "opt.png"
     assert cli.main(["solve", "--deployment", "SR2/test/019", "--render", str(out)]) == 0
@@ -189,7 +189,7 @@ def test_cli_solve_prints_the_schedule_and_renders(tmp_path, capsys) -> None:  #
 
 def test_evaluate_opt_and_grd_ed_submissions() -> None:
     from leaderboard.competitors import get_competitor
-    from leaderboard.submission import evaluate
+    from leaderboard.evaluation import evaluate
 
     assert get_competitor("OPT").is_oracle and get_competitor("GRD-ED").kind == "heuristic"
     sub = evaluate("OPT", ["SR1"], "test", progress=False)

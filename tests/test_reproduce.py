@@ -6,11 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from drone_charger_marl.cli import main
 from drone_charger_marl.constants import SCENARIOS
 from drone_charger_marl.errors import ConfigError, UnknownNameError
 from hadmc.latent_study import LatentStudy
 from leaderboard import claims
+from leaderboard.cli import main
 from leaderboard.plots import binned_curve
 from leaderboard.ranking import group_cells
 from leaderboard.reproduce import REPORT, ReproduceConfig, _reward_curves, _seed_coverage, reproduce

@@ -15,10 +15,17 @@ from gymnasium.vector import AutoresetMode
 
 import drone_charger_marl as dcm
 from baselines.grd import grd_decision
+from drone_charger_marl import constants as C
 from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
 from drone_charger_marl.errors import ConfigError, InvalidActionError, InvalidActionTypeError
 from drone_charger_marl.simulator import Simulator
-from drone_charger_marl.vector import DeploymentSampler, JointVectorEnv, ParallelVectorEnv
+from drone_charger_marl.vector import (
+    DeploymentSampler,
+    JointBoxVectorEnv,
+    JointDiscreteVectorEnv,
+    JointVectorEnv,
+    ParallelVectorEnv,
+)
 
 STYLES = 4
 """Env i acts in style i % 4: 0 masked uniform, 1 GRD (successes), 2 always charge (reaches
@@ -98,12 +105,42 @@ def assert_values_equal(want: np.ndarray, got: np.ndarray, what: str) -> None:
         np.testing.assert_array_equal(got, want, err_msg=what)
 
 
-def run_against_sync(steps: int, seed: int, num_envs: int = 8, **kwargs: Any) -> dict[str, int]:
-    """Step both vector modes with the same actions; returns how often each outcome occurred."""
-    ref = gym.make_vec(dcm.JOINT_ID, num_envs=num_envs, vectorization_mode="sync", **kwargs)
-    ours = gym.make_vec(dcm.JOINT_ID, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
-    assert isinstance(ours, JointVectorEnv)
+VECTOR_CLASSES = {
+    dcm.JOINT_ID: JointVectorEnv,
+    dcm.JOINT_DISCRETE_ID: JointDiscreteVectorEnv,
+    dcm.JOINT_BOX_ID: JointBoxVectorEnv,
+}
+
+
+def joint_mask_of(env_id: str, info: dict[str, Any]) -> np.ndarray:
+    """The (B, 2m) joint mask in a vector info (the adapters move it to ``joint_action_mask``)."""
+    return info["action_mask"] if env_id == dcm.JOINT_ID else info["joint_action_mask"]
+
+
+def adapter_actions(
+    env_id: str, rng: np.random.Generator, joint: tuple[np.ndarray, np.ndarray], m: int
+) -> Any:
+    """Joint actions (a_dis, time) in the action space of ``env_id``: for ``JointDiscrete-v1`` the
+    index 3 a_dis + t with a random t; for ``JointBox-v1`` u[0] at the centre of a_dis's interval
+    and u[1] drawn beyond [-1, 1] (clipping)."""
+    a_dis, times = joint
+    if env_id == dcm.JOINT_DISCRETE_ID:
+        return a_dis * len(C.DQN_TIMES) + rng.integers(len(C.DQN_TIMES), size=a_dis.shape)
+    if env_id == dcm.JOINT_BOX_ID:
+        u0 = (a_dis + 0.5) / (2 * m) * 2.0 - 1.0
+        return np.stack([u0, rng.uniform(-1.3, 1.3, a_dis.shape)], axis=1).astype(np.float32)
+    return joint
+
+
+def run_against_sync(
+    steps: int, seed: int, num_envs: int = 8, env_id: str = dcm.JOINT_ID, **kwargs: Any
+) -> dict[str, int]:
+    """Step both vector modes of ``env_id`` with the same actions; returns how often each outcome occurred."""
+    ref = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="sync", **kwargs)
+    ours = gym.make_vec(env_id, num_envs=num_envs, vectorization_mode="vector_entry_point", **kwargs)
+    assert type(ours) is VECTOR_CLASSES[env_id]
     assert ours.single_action_space == ref.single_action_space
+    assert ours.action_space == ref.action_space
     assert ours.single_observation_space == ref.single_observation_space
     assert ours.observation_space == ref.observation_space
     m = ours.m
@@ -117,12 +154,15 @@ def run_against_sync(steps: int, seed: int, num_envs: int = 8, **kwargs: Any) ->
     seen: dict[str, int] = {}
     for _ in range(steps):
         sims = [sub.unwrapped.sim for sub in ref.envs]
-        actions = joint_actions(rng, info["action_mask"], m, styles, sims)
+        joint = joint_actions(rng, joint_mask_of(env_id, info), m, styles, sims)
+        actions = adapter_actions(env_id, rng, joint, m)
         *out_ref, info_ref = ref.step(actions)
         *out, info = ours.step(actions)
         for name, want, got in zip(("obs", "reward", "terminated", "truncated"), out_ref, out, strict=True):
             assert_values_equal(want, got, name)
         assert_infos_equal(info_ref, info)
+        if env_id != dcm.JOINT_BOX_ID:
+            np.testing.assert_array_equal(ours.action_masks(), info["action_mask"])
         if "metrics" in info:
             metrics = info["metrics"]
             ended = info["_metrics"]
@@ -141,6 +181,37 @@ def test_matches_sync_vector_env_stage_by_stage(scenario: str) -> None:
     seen = run_against_sync(steps=250, seed=11, scenario=scenario)
     for outcome in ("success", "truncated", "depletion", "stranded"):
         assert seen.get(outcome, 0) > 0, (outcome, seen)
+
+
+@pytest.mark.parametrize("env_id", [dcm.JOINT_DISCRETE_ID, dcm.JOINT_BOX_ID])
+@pytest.mark.parametrize("scenario", ["SA1", "SR4"])
+def test_adapter_vector_entry_points_match_sync(env_id: str, scenario: str) -> None:
+    """``JointDiscrete-v1`` / ``JointBox-v1``: the vector entry point against the sync vector env of
+    the single-env wrappers, stage by stage (masks over the adapter's space included)."""
+    seen = run_against_sync(steps=200, seed=3, env_id=env_id, scenario=scenario)
+    for outcome in ("success", "depletion"):
+        assert seen.get(outcome, 0) > 0, (outcome, seen)
+
+
+def test_adapter_vector_masks_and_options() -> None:
+    """Mask shapes and dtypes; reset options and seed lists pass through; ``times`` is honoured."""
+    env = gym.make_vec(dcm.JOINT_DISCRETE_ID, num_envs=3, vectorization_mode="vector_entry_point",
+                       scenario="SA1", times=(5.0, 7.0))  # fmt: skip
+    assert env.single_action_space == gym.spaces.Discrete(2 * env.m * 2)
+    obs, info = env.reset(seed=[1, 2, 3], options={"deployment": "SA1/train/004"})
+    assert info["action_mask"].shape == (3, 4 * env.m) and info["action_mask"].dtype == np.int8
+    assert info["joint_action_mask"].shape == (3, 2 * env.m) and info["joint_action_mask"].dtype == np.int8
+    np.testing.assert_array_equal(env.action_masks(), info["action_mask"])
+    env.step(np.array([1, 2, 3]))
+    box = gym.make_vec(dcm.JOINT_BOX_ID, num_envs=2, vectorization_mode="vector_entry_point", scenario="SA1")
+    _, info = box.reset(seed=0)
+    assert "action_mask" not in info and not hasattr(box, "action_masks")
+    with pytest.raises(InvalidActionError, match="finite"):
+        box.step(np.array([[0.0, 0.0], [np.nan, 0.0]], np.float32))
+    with pytest.raises(InvalidActionError, match=r"env 1 \(99\)"):
+        env.step(np.array([0, 99, 0]))
+    with pytest.raises(InvalidActionTypeError, match="integers"):
+        env.step(np.zeros(3))
 
 
 def test_matches_sync_with_sparse_reward_and_test_split() -> None:
@@ -164,7 +235,8 @@ def test_metadata_and_make_vec() -> None:
     obs, info = env.reset(seed=0)
     assert obs.shape == (3, env.single_observation_space.shape[0])
     assert info["action_mask"].shape == (3, 2 * env.m) and info["action_mask"].dtype == np.int8
-    np.testing.assert_array_equal(env.action_masks(), info["action_mask"].astype(bool))
+    assert env.action_masks().dtype == np.int8
+    np.testing.assert_array_equal(env.action_masks(), info["action_mask"])
     sample = env.action_space.sample()
     env.step(sample)
 

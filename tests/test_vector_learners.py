@@ -1,4 +1,4 @@
-"""Learners on the native vector env: HPPO's ``num_envs`` path and the SB3 ``VecEnv`` adapter."""
+"""Learners on the native vector env: the PPO core (HPPO, PPO-Mask) and the SB3 ``VecEnv`` adapter."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ import pytest
 import torch
 from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecMonitor
 
-from drone_charger_marl.errors import CheckpointError, ConfigError, InvalidActionError
+from drone_charger_marl.errors import ConfigError, InvalidActionError
 from drone_charger_marl.joint import BoxJointActions, DiscreteJointActions, JointEnv
 from drone_charger_marl.sb3_vec import SB3JointVecEnv
 
@@ -62,7 +62,7 @@ def test_sb3_adapter_under_sb3_wrappers_and_maskable_ppo() -> None:
     env.seed(0)
     env.reset()
     masks = get_action_masks(env)
-    assert masks.shape == (4, env.action_space.n) and masks.dtype == np.bool_
+    assert masks.shape == (4, env.action_space.n) and masks.dtype == np.int8  # the masks' one dtype
     model = MaskablePPO("MlpPolicy", env, n_steps=32, batch_size=64, n_epochs=1, seed=0, device="cpu")
     model.learn(256)
     assert model.num_timesteps == 256
@@ -85,77 +85,37 @@ def test_sb3_adapter_errors() -> None:
         box.step(np.array([[0.0, 0.0], [np.nan, 0.0]]))
 
 
-# ----------------------------------------------------------------------------------- HPPO
-def _cfg(steps: int = 400, **overrides):
-    from baselines.hppo.config import budget_config
-
-    return budget_config("smoke", steps, **overrides)
-
-
-def test_hppo_num_envs_validated() -> None:
-    from baselines.hppo.config import HPPOConfig
+# ----------------------------------------------------------------------------------- PPO core
+def test_ppo_num_envs_validated() -> None:
+    from baselines.ppo.config import PPOConfig
 
     for bad in (0, -2, True, 2.0):
         with pytest.raises(ConfigError, match="num_envs"):
-            HPPOConfig(num_envs=bad)
-    assert HPPOConfig().num_envs == 1
+            PPOConfig(num_envs=bad)
 
 
-def test_hppo_vector_rollout_is_whole_episodes_per_env(tmp_path) -> None:
-    from baselines.common.logger import RunLogger
-    from baselines.hppo.train import HPPORun
+@pytest.mark.parametrize("name", ["HPPO", "PPO-Mask"])
+def test_ppo_core_collects_through_the_vector_env_only(name: str, tmp_path, monkeypatch) -> None:
+    """A rollout is one ``JointVectorEnv.step`` per row for all envs: no single env, no simulator."""
+    from baselines.ppo.config import budget_config
+    from baselines.ppo.train import PPORun
+    from drone_charger_marl.simulator import Simulator
+    from drone_charger_marl.vector import JointVectorEnv
 
-    run = HPPORun("SA1", _cfg(num_envs=4), 0, tmp_path)
-    run.logger = RunLogger(tmp_path)
-    try:
-        run.venv.reset(seed=0)
-        ro = run._collect_vector()
-    finally:
-        run.logger.close()
-    assert len(ro) >= 128 and run.counters["steps"] == len(ro)
-    assert ro.episode_end[-1] and sum(ro.episode_end) == run.counters["episodes"]
-    # each env's segment starts at a reset: the step after an episode end is a fresh episode
-    starts = [0] + [t + 1 for t, e in enumerate(ro.episode_end[:-1]) if e]
-    assert all(ro.obs[t][4] == 0.0 for t in starts)  # PoIs done / n is 0 at an episode's start
-    assert all(ro.bootstrap[t] == 0.0 for t, e in enumerate(ro.episode_end) if not e)
+    calls = {"vector": 0, "single": 0}
+    vector_step, sim_step = JointVectorEnv.step, Simulator.step
 
+    def counted_vector(self, actions):
+        calls["vector"] += 1
+        return vector_step(self, actions)
 
-def test_hppo_vector_resume_repeats_the_uninterrupted_run(tmp_path, monkeypatch) -> None:
-    from baselines.hppo.train import HPPORun
+    def counted_single(self, *args, **kwargs):
+        calls["single"] += 1
+        return sim_step(self, *args, **kwargs)
 
-    cfg = _cfg(num_envs=4)
-    HPPORun("SA1", cfg, 3, tmp_path / "a").train()
-    calls = []
-    original = HPPORun.checkpoint
-
-    def interrupted(self) -> None:
-        original(self)
-        calls.append(self.counters["steps"])
-        if len(calls) == 1:
-            raise KeyboardInterrupt
-
-    monkeypatch.setattr(HPPORun, "checkpoint", interrupted)
-    with pytest.raises(KeyboardInterrupt):
-        HPPORun("SA1", cfg, 3, tmp_path / "b").train()
-    monkeypatch.setattr(HPPORun, "checkpoint", original)
-    HPPORun("SA1", cfg, 3, tmp_path / "b").train(resume=True)
-    a = torch.load(tmp_path / "a" / "final.pt", weights_only=True)
-    b = torch.load(tmp_path / "b" / "final.pt", weights_only=True)
-    assert calls[0] < a["steps"] == b["steps"]
-    assert all(torch.equal(a["actor"][k], b["actor"][k]) for k in a["actor"])
-
-
-def test_hppo_checkpoint_without_num_envs_still_resumes(tmp_path) -> None:
-    from baselines.common.checkpoint import load_checkpoint, save_checkpoint
-    from baselines.hppo.train import RUN_KIND, HPPORun
-
-    cfg = _cfg(150)
-    HPPORun("SA1", cfg, 1, tmp_path).train()
-    saved = load_checkpoint(tmp_path / "checkpoint.pt", (RUN_KIND,))
-    del saved["config"]["num_envs"]  # as written before the field existed
-    save_checkpoint(
-        tmp_path / "checkpoint.pt", RUN_KIND, {k: v for k, v in saved.items() if k not in ("format", "kind")}
-    )
-    HPPORun("SA1", _cfg(300), 1, tmp_path).train(resume=True)
-    with pytest.raises(CheckpointError, match="config"):
-        HPPORun("SA1", _cfg(450, num_envs=2), 1, tmp_path).train(resume=True)
+    monkeypatch.setattr(JointVectorEnv, "step", counted_vector)
+    monkeypatch.setattr(Simulator, "step", counted_single)
+    run = PPORun(name, "SA1", budget_config("smoke", 400, name, hidden=(16,)), 0, tmp_path)
+    run.collector.start(0)
+    taken, _ = run.collector.collect(run.buffer, run.cfg.n_steps, run.cfg.num_envs, run.gens.numpy)
+    assert taken == run.cfg.num_envs * run.cfg.n_steps and calls == {"vector": run.cfg.n_steps, "single": 0}

@@ -30,6 +30,9 @@ from drone_charger_marl.standard_set import check_scenario
 
 RUN_KIND = "hyar-run"
 POLICY_KIND = "hyar-policy"
+VAE_TRAINING_ONLY = ("encoder.", "dyn_head.")
+"""Representation weights acting never reads (``greedy``: the table, the decoder and its u-head);
+left out of policy files."""
 
 
 def save_policy(
@@ -44,7 +47,7 @@ def save_policy(
             "obs_dim": obs_dim,
             "m": agent.times.m,
             "actor": agent.td3.actor.state_dict(),
-            "vae": agent.vae.state_dict(),
+            "vae": {k: v for k, v in agent.vae.state_dict().items() if not k.startswith(VAE_TRAINING_ONLY)},
             "low": agent.low.clone(),
             "high": agent.high.clone(),
             **extra,

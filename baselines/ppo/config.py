@@ -1,0 +1,216 @@
+"""The PPO core's configuration: frozen, validated on construction, documented in docs/baselines.md.
+
+``PPOConfig``'s defaults are the ``paper`` budget's settings (256 envs x 64 steps a rollout, 4
+epochs of 4,096-sample minibatches); ``BUDGET_PRESETS`` holds what each leaderboard budget
+changes, and ``budget_config`` builds a run's config from a budget (``config_for_budget``).
+``COMPETITORS`` is what makes HPPO and PPO-Mask two configurations of one core.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from baselines.common.budget import config_for_budget
+from drone_charger_marl import constants as C
+from drone_charger_marl.errors import ConfigError
+
+ACTIONS = ("hybrid", "discrete")
+TIME_PARAMS = ("type", "action")
+REWARDS = ("paper", "sparse")
+
+_POSITIVE_INTS = (
+    "num_envs",
+    "n_steps",
+    "n_epochs",
+    "minibatch_size",
+    "total_steps",
+    "eval_every",
+    "eval_deployments",
+    "checkpoint_every",
+)
+
+
+@dataclasses.dataclass(frozen=True)
+class PPOConfig:
+    """Every setting of a PPO run (CleanRL's / SB3's PPO defaults where the brief's probe gave none)."""
+
+    actions: str = "hybrid"
+    """``hybrid`` (HPPO): a masked categorical over the 2m joint actions plus a Beta head for the time
+    (Fan et al.'s parameterised-action PPO). ``discrete`` (PPO-Mask): one masked categorical over
+    Discrete(2m x len(times)), joint action x time (the paper's DQN adapter, SPEC 7)."""
+    time_params: str = "type"
+    """Hybrid only: ``type``: one Beta per action type (observe time, charge time); ``action``: one
+    Beta per joint discrete action (2m, Fan et al.'s one parameter per discrete action)."""
+    times: tuple[float, ...] = C.DQN_TIMES
+    """Discrete only: the times of the discrete adapter (the paper's DQN: {4, 6, 8})."""
+    use_masks: bool = True
+    """Mask the categorical head with the env's joint mask (repeated over the times when discrete)."""
+    hidden: tuple[int, ...] = (128, 128)
+    """Hidden widths of the actor trunk (shared by its heads) and of the critic; tanh activations."""
+    num_envs: int = 256
+    """Environments of the ``JointVectorEnv`` stepped together (one batched forward pass a step)."""
+    n_steps: int = 64
+    """Steps per env per rollout: a rollout is ``num_envs x n_steps`` env steps (the last one cut
+    to end the run at exactly ``total_steps``)."""
+    n_epochs: int = 4
+    """Passes over each rollout."""
+    minibatch_size: int = 4096
+    """Samples per gradient step."""
+    lr: float = 3e-4
+    """Adam learning rate (one optimiser over actor and critic, eps 1e-5)."""
+    gamma: float = 0.999
+    """Discount factor (per stage; episodes are 11-123 stages long)."""
+    gae_lambda: float = 0.95
+    """GAE lambda."""
+    clip: float = 0.2
+    """PPO ratio clip; hybrid: applied to the discrete and to the time ratio separately (Fan et al.)."""
+    ent_coef: float = 0.01
+    """Entropy bonus weight (hybrid: the categorical's entropy plus the chosen Beta's)."""
+    vf_coef: float = 0.5
+    """Weight of the critic's squared error."""
+    max_grad_norm: float = 0.5
+    """Gradients are clipped to this global norm."""
+    norm_obs: bool = True
+    """Normalise observations by a running mean/variance (updated from every collected observation,
+    saved with the policy), then clip to [-10, 10]."""
+    norm_adv: bool = True
+    """Normalise advantages per minibatch."""
+    reward: str = "sparse"
+    """The env's training reward option (``sparse``: the objective at the episode's end, 0 on failure;
+    ``paper``: SPEC 5's four cases). Any learner may use either; scoring is the objective always."""
+    reward_scale: float = 1000.0
+    """Learner-side reward normalisation: rewards are multiplied by this before GAE (the sparse
+    objective is about 1e-3; x1000 puts returns near 1). Not an env option."""
+    total_steps: int = 8_000_000
+    """Env steps of training (from the budget)."""
+    eval_every: int = 100_000
+    """Evaluate the deterministic policy on the held-out train deployments after the rollout that
+    crosses each multiple of this many steps (and at the end)."""
+    eval_deployments: int = 20
+    """The last this many train deployments are held out for evaluation and the choice of policy.pt."""
+    checkpoint_every: int = 500_000
+    """Write checkpoint.pt after the rollout that crosses each multiple of this many steps (and at the end)."""
+
+    def __post_init__(self) -> None:
+        for name in _POSITIVE_INTS:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(f"{name} ({value!r}) must be a positive integer.")
+        if self.actions not in ACTIONS:
+            raise ConfigError(f"actions ({self.actions!r}) must be one of {list(ACTIONS)}.")
+        if self.time_params not in TIME_PARAMS:
+            raise ConfigError(f"time_params ({self.time_params!r}) must be one of {list(TIME_PARAMS)}.")
+        if self.reward not in REWARDS:
+            raise ConfigError(f"reward ({self.reward!r}) must be one of {list(REWARDS)}.")
+        if (
+            not isinstance(self.hidden, tuple)
+            or not self.hidden
+            or not all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in self.hidden)
+        ):
+            raise ConfigError(f"hidden ({self.hidden!r}) must be a non-empty tuple of positive integers.")
+        if (
+            not isinstance(self.times, tuple)
+            or not self.times
+            or not all(isinstance(t, (int, float)) and not isinstance(t, bool) and t >= 0 for t in self.times)
+        ):
+            raise ConfigError(f"times ({self.times!r}) must be a non-empty tuple of numbers >= 0.")
+        for name in ("use_masks", "norm_obs", "norm_adv"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
+        for name in ("lr", "gamma", "clip"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
+                raise ConfigError(f"{name} ({value!r}) must be in (0, 1].")
+        for name in ("gae_lambda",):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
+                raise ConfigError(f"{name} ({value!r}) must be in [0, 1].")
+        for name in ("ent_coef", "vf_coef", "max_grad_norm"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
+                raise ConfigError(f"{name} ({value!r}) must be a number >= 0.")
+        if (
+            isinstance(self.reward_scale, bool)
+            or not isinstance(self.reward_scale, (int, float))
+            or not self.reward_scale > 0
+        ):
+            raise ConfigError(f"reward_scale ({self.reward_scale!r}) must be a number > 0.")
+
+    @property
+    def rollout_steps(self) -> int:
+        """Env steps of a whole rollout."""
+        return self.num_envs * self.n_steps
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> PPOConfig:
+        known = {f.name for f in dataclasses.fields(cls)}
+        unknown = sorted(set(data) - known)
+        if unknown:
+            raise ConfigError(f"unknown PPO config fields {unknown}; known: {sorted(known)}.")
+        values = dict(data)
+        for name in ("hidden", "times"):
+            if isinstance(values.get(name), list):
+                values[name] = tuple(values[name])
+        return cls(**values)
+
+
+COMPETITORS: dict[str, dict[str, Any]] = {
+    "HPPO": {"actions": "hybrid"},
+    "PPO-Mask": {"actions": "discrete"},
+}
+"""What each competitor sets; the rest of ``PPOConfig`` is shared."""
+
+BUDGET_PRESETS: dict[str, dict[str, Any]] = {
+    "smoke": {
+        "num_envs": 16,
+        "n_steps": 16,
+        "n_epochs": 2,
+        "minibatch_size": 128,
+        "eval_every": 500,
+        "checkpoint_every": 500,
+        "eval_deployments": 3,
+    },
+    "cpu": {
+        "num_envs": 32,
+        "n_steps": 16,
+        "n_epochs": 10,
+        "minibatch_size": 256,
+        "eval_every": 5_000,
+        "checkpoint_every": 10_000,
+    },
+    "paper": {},
+}
+"""Per leaderboard budget (the env-step count comes from the budget). ``paper`` (8e6): the class
+defaults, 16,384 env steps and 16 gradient steps a rollout (488 rollouts). ``cpu`` (40,000): 512-step
+rollouts (32 envs x 16) with 10 epochs of 256-sample minibatches: 79 rollouts and about 1,560
+gradient steps, where paper-sized rollouts would give 3 rollouts and ~40 gradient steps."""
+
+
+def competitor_config(name: str, **values: Any) -> PPOConfig:
+    """``PPOConfig`` of competitor ``name`` (HPPO / PPO-Mask) with ``values`` set."""
+    if name not in COMPETITORS:
+        raise ConfigError(f"PPO competitor ({name!r}) is not one of {list(COMPETITORS)}.")
+    return PPOConfig(**{**COMPETITORS[name], **values})
+
+
+def budget_config(budget: str, env_steps: int, name: str = "HPPO", **overrides: Any) -> PPOConfig:
+    """The config of competitor ``name`` for a named budget of ``env_steps`` steps, ``overrides`` on top."""
+    if budget not in BUDGET_PRESETS:
+        raise ConfigError(f"budget ({budget!r}) has no PPO presets; known: {sorted(BUDGET_PRESETS)}.")
+    if name not in COMPETITORS:
+        raise ConfigError(f"PPO competitor ({name!r}) is not one of {list(COMPETITORS)}.")
+    fixed = sorted(set(overrides) & set(COMPETITORS[name]))
+    if fixed:
+        raise ConfigError(
+            f"overrides {fixed}: {name} is defined by {COMPETITORS[name]}; train the other competitor instead."
+        )
+    return config_for_budget(
+        PPOConfig,
+        {"total_steps": ("env_steps", env_steps)},
+        {**COMPETITORS[name], **BUDGET_PRESETS[budget]},
+        overrides,
+    )
