@@ -196,7 +196,9 @@ def add_train(p: argparse.ArgumentParser) -> None:
         help="training budget (docs/protocol.md, 'Training budgets')",
     )
     p.add_argument("--seed", type=int, default=0, help="training seed")
-    p.add_argument("--out", required=True, help="run directory (checkpoints, logs, policy)")
+    p.add_argument(
+        "--out-dir", "--out", dest="out", required=True, help="run directory (checkpoints, logs, policy)"
+    )
     p.add_argument("--device", default="auto", help="torch device: auto, cpu, cuda")
     p.add_argument(
         "--threads",
@@ -282,7 +284,13 @@ def add_latent_study(p: argparse.ArgumentParser) -> None:
     p.add_argument("--samples", type=int, default=10_000, help="uniform latent samples per cell")
     p.add_argument("--bins", type=int, default=20, help="bins counting the AAE's continuous output")
     p.add_argument("--seed", type=int, default=0, help="seed of the pre-training and the samples")
-    p.add_argument("--out", required=True, help="directory for latent_study.csv and latent_study.png")
+    p.add_argument(
+        "--out-dir",
+        "--out",
+        dest="out",
+        required=True,
+        help="directory for latent_study.csv and latent_study.png",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 

@@ -317,7 +317,13 @@ def guarded(run: Command) -> Command:
 def add_reproduce(p: argparse.ArgumentParser) -> None:
     p.add_argument("--budget", choices=list(BUDGETS), default="cpu", help="training budget of every cell")
     p.add_argument("--seeds", type=seed_list, default="0,1,2", help="comma-separated training seeds")
-    p.add_argument("--out", default="docs/reproduction", help="folder for report.md and the figures")
+    p.add_argument(
+        "--out-dir",
+        "--out",
+        dest="out",
+        default="docs/reproduction",
+        help="folder for report.md and the figures",
+    )
     p.add_argument(
         "--runs-dir",
         default="runs/reproduce",
