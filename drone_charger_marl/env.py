@@ -10,12 +10,12 @@ from gymnasium import spaces
 from gymnasium.utils import seeding
 from pettingzoo import ParallelEnv
 
-from drone_charger_marl.deployment import Deployment
+from drone_charger_marl.deployment import Deployment, check_feasible
 from drone_charger_marl.errors import ConfigError, InvalidActionError
 from drone_charger_marl.observation import ObservationEncoder, observation_space
 from drone_charger_marl.reward import RewardConfig
 from drone_charger_marl.simulator import Simulator, StageResult
-from drone_charger_marl.spaces import charger_action_space, drone_action_space, parse_hybrid
+from drone_charger_marl.spaces import _short, charger_action_space, drone_action_space, parse_hybrid
 
 DRONE = "drone_0"
 CHARGER = "charger_0"
@@ -56,6 +56,19 @@ def resolve_deployments(
     if len(sizes) != 1:
         raise ConfigError(f"deployments= must share one (n, m) so spaces are fixed; got {sorted(sizes)}.")
     return out
+
+
+SEED_LIMIT = 2**32
+"""``reset(seed=...)`` takes an integer in [0, SEED_LIMIT) (numpy integers too), never a bool."""
+
+
+def check_seed(seed: Any, field: str = "seed") -> int:
+    """``seed`` as a Python int; a bool, a non-integer or one outside [0, 2**32) is a ``ConfigError``."""
+    if isinstance(seed, (bool, np.bool_)) or not isinstance(seed, (int, np.integer)):
+        raise ConfigError(f"{field} ({_short(seed)}) must be an integer in [0, 2**32) or None, not a bool.")
+    if not 0 <= int(seed) < SEED_LIMIT:
+        raise ConfigError(f"{field} ({_short(seed)}) must be an integer in [0, 2**32).")
+    return int(seed)
 
 
 class DroneChargerParallelEnv(ParallelEnv):
@@ -129,6 +142,8 @@ class DroneChargerParallelEnv(ParallelEnv):
         render_mode: str | None = None,
     ) -> None:
         self.deployments = resolve_deployments(deployment, scenario, split, deployments)
+        for k, d in enumerate(self.deployments):
+            check_feasible(d, "deployment" if deployment is not None else f"deployments[{k}]")
         self.reward_config = reward_config if reward_config is not None else RewardConfig(kind=reward)
         if render_mode is not None and render_mode not in RENDER_MODES:
             raise ConfigError(f"render_mode ({render_mode!r}) must be None or one of {RENDER_MODES}.")
@@ -169,6 +184,8 @@ class DroneChargerParallelEnv(ParallelEnv):
         return self.sim.deployment
 
     def _select(self, options: dict[str, Any] | None) -> Deployment:
+        if options is not None and not isinstance(options, dict):
+            raise ConfigError(f"options ({_short(options)}) must be a dict or None.")
         chosen = (options or {}).get("deployment")
         if chosen is None:
             if len(self.deployments) == 1:
@@ -181,16 +198,17 @@ class DroneChargerParallelEnv(ParallelEnv):
             d = get_deployment(chosen)
         if not isinstance(d, Deployment) or (d.n, d.m) != (self.n, self.m):
             raise ConfigError(
-                f"options['deployment'] ({chosen!r}) must be a Deployment (or standard id) with "
+                f"options['deployment'] ({_short(chosen)}) must be a Deployment (or standard id) with "
                 f"n={self.n}, m={self.m}."
             )
+        check_feasible(d, "options['deployment']")
         return d
 
     def reset(
         self, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, dict[str, Any]]]:
         if seed is not None:
-            self.np_random, _ = seeding.np_random(seed)
+            self.np_random, _ = seeding.np_random(check_seed(seed))
         d = self._select(options)
         cached = self._sims.get(d.id)
         if cached is None or cached[0].deployment is not d:
@@ -233,13 +251,18 @@ class DroneChargerParallelEnv(ParallelEnv):
             raise RuntimeError("step() called with no live agents; call reset() first.")
         if not isinstance(actions, dict):
             raise InvalidActionError(f"actions ({actions!r}) must be a dict {{agent: action}}.")
-        try:
-            drone_action = actions[DRONE]
-            charger_action = actions[CHARGER]
-        except KeyError as e:
+        if len(actions) != 2 or DRONE not in actions or CHARGER not in actions:
+            missing = [a for a in AGENTS if a not in actions]
+            if missing:
+                raise InvalidActionError(
+                    f"actions must hold both agents {list(AGENTS)}; missing {missing[0]!r}."
+                )
+            extra = next(k for k in actions if k not in AGENTS)
             raise InvalidActionError(
-                f"actions must hold both agents {list(AGENTS)}; missing {e.args[0]!r}."
-            ) from None
+                f"actions key {_short(extra)} is not an agent; actions must hold exactly {list(AGENTS)}."
+            )
+        drone_action = actions[DRONE]
+        charger_action = actions[CHARGER]
         a, tau = parse_hybrid(drone_action, 2, DRONE)
         ck, tau_c = parse_hybrid(charger_action, self.m, CHARGER)
         result = self.sim.step(a, tau, ck, tau_c)

@@ -12,9 +12,16 @@ import math
 import numpy as np
 
 from drone_charger_marl import constants as C
-from drone_charger_marl.deployment import Deployment, clockwise_angle
+from drone_charger_marl.deployment import Deployment, clockwise_angle, mark_feasible
 from drone_charger_marl.errors import ConfigError, DeploymentError
+from drone_charger_marl.feasibility import is_feasible_layout
 from drone_charger_marl.params import DEFAULT_PARAMS, PhysicalParams
+
+
+def is_feasible(d: Deployment) -> bool:
+    """Whether some schedule observes every PoI of ``d`` for tau_min without depleting the battery
+    (``drone_charger_marl.feasibility.is_feasible_layout``)."""
+    return is_feasible_layout(d.poi_xy, d.tau_min, d.cp_xy, d.params)
 
 
 def _round(v: float) -> float:
@@ -56,53 +63,6 @@ def _draw_charging_points(
         for _ in range(m - 1):
             cps.append((_round(rng.uniform(0.0, p.area_size)), _round(rng.uniform(0.0, p.area_size))))
     return cps
-
-
-def is_feasible(d: Deployment) -> bool:
-    """Whether some schedule observes every PoI for tau_min without depleting the battery.
-
-    The drone may hop through any chain of charging points and is fully recharged at each
-    (the charger can always be there in time). Exact: more energy is never worse, so it
-    suffices to track the most energy the drone can have after each PoI.
-    """
-    p = d.params
-    cap = p.capacity
-    rate = p.gamma_f / p.drone_speed  # energy per distance unit
-    cp = d.cp_xy
-    m = d.m
-    # Charging points joined by a hop a full battery can fly: connected components.
-    hop = np.linalg.norm(cp[:, None, :] - cp[None, :, :], axis=-1) * rate <= cap + C.ENERGY_EPS
-    comp = -np.ones(m, dtype=int)
-    for s in range(m):
-        if comp[s] >= 0:
-            continue
-        comp[s] = s
-        stack = [s]
-        while stack:
-            u = stack.pop()
-            for v in np.nonzero(hop[u] & (comp < 0))[0]:
-                comp[v] = s
-                stack.append(int(v))
-
-    def reachable_components(pos: np.ndarray, energy: float) -> set[int]:
-        need = np.linalg.norm(cp - pos, axis=1) * rate
-        return {int(comp[k]) for k in np.nonzero(need <= energy + C.ENERGY_EPS)[0]}
-
-    pos = cp[0]
-    energy = cap  # at the depot, full; the depot is charging point 0
-    comps = {int(comp[0])}
-    targets = [(d.poi_xy[i], float(d.tau_min[i])) for i in range(d.n)] + [(cp[0], 0.0)]
-    for target, tau in targets:
-        best = energy - np.linalg.norm(target - pos) * rate - p.gamma_o * tau
-        members = np.isin(comp, sorted(comps))
-        if members.any():
-            from_cp = cap - np.linalg.norm(cp[members] - target, axis=1).min() * rate - p.gamma_o * tau
-            best = max(best, from_cp)
-        if best < -C.ENERGY_EPS:
-            return False
-        pos, energy = target, max(best, 0.0)
-        comps = reachable_components(pos, energy)
-    return True
 
 
 def generate_deployment(
@@ -151,5 +111,5 @@ def generate_deployment(
             params=params,
         )
         if is_feasible(d):
-            return d
+            return mark_feasible(d)
     raise DeploymentError(f"no feasible deployment for kind={kind}, n={n}, m={m}, seed={seed}.")

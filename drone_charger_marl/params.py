@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import numbers
 from typing import Any
+
+import numpy as np
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import ConfigError
@@ -42,7 +45,17 @@ class PhysicalParams:
     """PoIs keep pairwise distance >= min_dist_factor * area_size / sqrt(n)."""
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "tau_max_choices", tuple(float(t) for t in self.tau_max_choices))
+        for f in dataclasses.fields(self):
+            if f.name != "tau_max_choices":
+                _number(f.name, getattr(self, f.name))
+        choices = self.tau_max_choices
+        if isinstance(choices, (str, bytes)) or not isinstance(choices, (tuple, list, np.ndarray)):
+            raise ConfigError(
+                f"tau_max_choices ({_show(choices)}) must be a tuple of numbers, got {type(choices).__name__}."
+            )
+        for k, t in enumerate(choices):
+            _number(f"tau_max_choices[{k}]", t)
+        object.__setattr__(self, "tau_max_choices", tuple(float(t) for t in choices))
         positive = (
             "area_size",
             "drone_speed",
@@ -54,16 +67,16 @@ class PhysicalParams:
         )
         for name in positive:
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
-                raise ConfigError(f"{name} ({value!r}) must be a finite number > 0.")
+            if not _finite(value) or value <= 0:
+                raise ConfigError(f"{name} ({_show(value)}) must be a finite number > 0.")
         for name in ("gamma_o", "cp_radius", "min_dist_factor"):
             value = getattr(self, name)
-            if not isinstance(value, (int, float)) or not math.isfinite(value) or value < 0:
-                raise ConfigError(f"{name} ({value!r}) must be a finite number >= 0.")
+            if not _finite(value) or value < 0:
+                raise ConfigError(f"{name} ({_show(value)}) must be a finite number >= 0.")
         for name in ("depot_x", "depot_y"):
             value = getattr(self, name)
-            if not (0.0 <= value <= self.area_size):
-                raise ConfigError(f"{name} ({value!r}) must lie in [0, area_size={self.area_size}].")
+            if not _finite(value) or not (0.0 <= value <= self.area_size):
+                raise ConfigError(f"{name} ({_show(value)}) must lie in [0, area_size={self.area_size}].")
         if not self.tau_max_choices or any(
             not math.isfinite(t) or t < self.tau_min for t in self.tau_max_choices
         ):
@@ -95,9 +108,32 @@ class PhysicalParams:
         if unknown:
             raise ConfigError(f"params has unknown fields {unknown}; allowed: {sorted(known)}.")
         kwargs = dict(d)
-        if "tau_max_choices" in kwargs:
+        if isinstance(kwargs.get("tau_max_choices"), list):
             kwargs["tau_max_choices"] = tuple(kwargs["tau_max_choices"])
         return cls(**kwargs)
+
+
+def _show(value: Any, limit: int = 80) -> str:
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # an int of over 4,300 digits
+        return f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _number(name: str, value: Any) -> None:
+    """A real number, not a bool (``capacity=True`` is refused), nor a string."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise ConfigError(
+            f"{name} ({_show(value)}) must be a number (int or float, not bool), got {type(value).__name__}."
+        )
+
+
+def _finite(value: Any) -> bool:
+    try:
+        return math.isfinite(value)
+    except OverflowError:  # an int beyond the float range
+        return False
 
 
 DEFAULT_PARAMS = PhysicalParams()

@@ -11,7 +11,8 @@ from __future__ import annotations
 import dataclasses
 import inspect
 import pathlib
-from collections.abc import Callable, Mapping
+import unicodedata
+from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
 from drone_charger_marl.episodes import Policy
@@ -35,6 +36,64 @@ KNOWLEDGE = ("none", "features", "rules", "lookahead", "oracle")
 
 ``none`` is enforced: its policies are run with ``run_episode(..., observation_only=True)``.
 """
+
+
+NAME_MAX_LENGTH = 64
+"""Competitor names have at most this many characters."""
+NAME_PUNCTUATION = "-_.+ ()"
+"""Besides letters and digits, the only characters a competitor name may hold."""
+NAME_RULE = (
+    f"must be 1 to {NAME_MAX_LENGTH} characters, NFKC-normalised, of letters, digits and "
+    f"{NAME_PUNCTUATION!r} only, with no leading or trailing space"
+)
+
+
+def name_problem(name: Any) -> str | None:
+    """Why ``name`` is not a valid competitor name (``NAME_RULE``), or None.
+
+    Names are data, never markup: the safe set holds no character that rich, markdown, HTML,
+    CSV or matplotlib would interpret (``[``, ``|``, ``<``, ``$``, ``=``, a newline, ...)."""
+    if not isinstance(name, str):
+        return f"is a {type(name).__name__}, not a string"
+    if not name or len(name) > NAME_MAX_LENGTH:
+        return f"has {len(name)} characters"
+    if not unicodedata.is_normalized("NFKC", name):
+        return "is not NFKC-normalised"
+    if name != name.strip():
+        return "has a leading or trailing space"
+    for ch in name:
+        cat = unicodedata.category(ch)
+        if not (cat.startswith("L") or cat == "Nd" or ch in NAME_PUNCTUATION):
+            return f"holds the character {ch!r} (U+{ord(ch):04X})"
+    return None
+
+
+def name_key(name: str) -> str:
+    """What two names must differ in to be told apart: NFKC, then casefold (``GRD`` ~ ``grd``)."""
+    return unicodedata.normalize("NFKC", unicodedata.normalize("NFKC", name).casefold())
+
+
+def lookalike_of(name: str, registered: Iterable[str]) -> str | None:
+    """The registered name that ``name`` imitates (same ``name_key``, not the same string), or None."""
+    key = name_key(name)
+    return next((r for r in registered if r != name and name_key(r) == key), None)
+
+
+def check_name(name: Any, what: str = "competitor name") -> str:
+    """``name`` if it is a valid competitor name, else a one-line ``ConfigError`` naming ``what``."""
+    problem = name_problem(name)
+    if problem:
+        raise ConfigError(f"{what} ({_safe_repr(name)}) {problem}; a name {NAME_RULE}.")
+    return name
+
+
+def _safe_repr(value: Any, limit: int = 80) -> str:
+    """``repr`` cut to ``limit`` characters (a name may be huge or hostile; messages stay one line)."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):  # e.g. an int of over 4,300 digits
+        return f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 @dataclasses.dataclass(frozen=True)
@@ -152,8 +211,7 @@ class Competitor:
     """What it uses beyond the observations: one of ``KNOWLEDGE``; required."""
 
     def __post_init__(self) -> None:
-        if not isinstance(self.name, str) or not self.name.strip():
-            raise ConfigError(f"competitor name ({self.name!r}) must be a non-empty string.")
+        check_name(self.name)
         if self.kind not in KINDS:
             raise ConfigError(f"kind ({self.kind!r}) of competitor {self.name!r} must be one of {KINDS}.")
         if not isinstance(self.version, str) or not self.version:

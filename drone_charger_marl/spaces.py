@@ -59,11 +59,11 @@ def parse_hybrid(action: Any, k: int, agent: str) -> tuple[int, float]:
             action = (action[0], action[1:])
         else:
             raise InvalidActionTypeError(
-                f"action of {agent} ({action!r}) must be a tuple (discrete, continuous)."
+                f"action of {agent} ({_short(action)}) must be a tuple (discrete, continuous)."
             )
     if len(action) != 2:
         raise InvalidActionError(
-            f"action of {agent} ({action!r}) must have 2 parts (discrete, continuous), got {len(action)}."
+            f"action of {agent} ({_short(action)}) must have 2 parts (discrete, continuous), got {len(action)}."
         )
     disc, cont = action
     if isinstance(disc, (bool, np.bool_)) or not isinstance(disc, (int, np.integer)):
@@ -75,30 +75,49 @@ def parse_hybrid(action: Any, k: int, agent: str) -> tuple[int, float]:
             disc = disc.reshape(()).item()
         else:
             raise InvalidActionTypeError(
-                f"discrete action of {agent} ({disc!r}) must be an integer in [0, {k})."
+                f"discrete action of {agent} ({_short(disc)}) must be an integer in [0, {k})."
             )
     disc = int(disc)
     if not 0 <= disc < k:
-        raise InvalidActionError(f"discrete action of {agent} ({disc}) must be in [0, {k}).")
+        raise InvalidActionError(f"discrete action of {agent} ({_short(disc)}) must be in [0, {k}).")
+    try:
+        value = _continuous(cont, agent)
+    except OverflowError:  # e.g. a Python int of 400 digits: beyond every float
+        raise InvalidActionError(
+            f"continuous action of {agent} ({_short(cont)}) must be finite (it is beyond the float range)."
+        ) from None
+    if not math.isfinite(value):
+        raise InvalidActionError(f"continuous action of {agent} ({value}) must be finite.")
+    return disc, value
+
+
+def _short(value: Any, limit: int = 80) -> str:
+    """``repr`` cut to ``limit`` characters, never raising (an int of 5,000 digits has no repr)."""
+    try:
+        text = repr(value)
+    except (ValueError, RecursionError):
+        return f"<{type(value).__name__}>"
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def _continuous(cont: Any, agent: str) -> float:
     if type(cont) is np.ndarray and cont.shape == (1,) and cont.dtype.kind in "fiu":
         value = float(cont[0])
     elif isinstance(cont, (bool, np.bool_)):
-        raise InvalidActionTypeError(f"continuous action of {agent} ({cont!r}) must be a number.")
+        raise InvalidActionTypeError(f"continuous action of {agent} ({_short(cont)}) must be a number.")
     elif isinstance(cont, (int, float, np.integer, np.floating)):
         value = float(cont)
     elif isinstance(cont, (np.ndarray, list, tuple)):
         arr = np.asarray(cont)
         if arr.shape not in ((), (1,)):
             raise InvalidActionError(
-                f"continuous action of {agent} ({cont!r}) must have shape (1,), got {arr.shape}."
+                f"continuous action of {agent} ({_short(cont)}) must have shape (1,), got {arr.shape}."
             )
         if arr.dtype.kind not in "fiu":
-            raise InvalidActionTypeError(f"continuous action of {agent} ({cont!r}) must be numeric.")
+            raise InvalidActionTypeError(f"continuous action of {agent} ({_short(cont)}) must be numeric.")
         value = float(arr.reshape(()))
     else:
         raise InvalidActionTypeError(
-            f"continuous action of {agent} ({cont!r}) must be a number or a shape-(1,) array."
+            f"continuous action of {agent} ({_short(cont)}) must be a number or a shape-(1,) array."
         )
-    if not math.isfinite(value):
-        raise InvalidActionError(f"continuous action of {agent} ({value}) must be finite.")
-    return disc, value
+    return value

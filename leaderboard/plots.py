@@ -106,10 +106,16 @@ def _styles(cells: Cells) -> dict[RowKey, dict[str, Any]]:
     return {k: by_name[k[0]] for k in cells}
 
 
+def mpl_text(text: str) -> str:
+    """``text`` as literal matplotlib text: every ``$`` escaped, so no name turns mathtext on (a
+    name such as ``$\\frac{$`` would otherwise make ``savefig`` raise)."""
+    return str(text).replace("$", r"\$")
+
+
 def _label(key: RowKey, kinds: dict[RowKey, str]) -> str:
     name, version, budget = key
     mark = " †" if kinds.get(key) == "oracle" else ""
-    return f"{name} {version}" + (f" ({budget})" if budget else "") + mark
+    return mpl_text(f"{name} {version}" + (f" ({budget})" if budget else "") + mark)
 
 
 def _kinds(cells: Cells) -> dict[RowKey, str]:
@@ -336,7 +342,7 @@ def map_figure(store: Store, competitor: str, deployment_id: str) -> Figure:
     return schedule_figure(
         get_deployment(deployment_id),
         stages,
-        title=f"{deployment_id} - {competitor} {e['version']} (seed {e['seed']})",
+        title=mpl_text(f"{deployment_id} - {competitor} {e['version']} (seed {e['seed']})"),
     )
 
 
@@ -383,7 +389,7 @@ def reward_curve_figure(
             ax.plot(
                 x,
                 mean,
-                label=f"{name} ({len(runs)} seed{'s' if len(runs) > 1 else ''})",
+                label=mpl_text(f"{name} ({len(runs)} seed{'s' if len(runs) > 1 else ''})"),
                 color=st["color"],
                 linestyle=st["linestyle"],
                 marker=st["marker"],

@@ -148,6 +148,9 @@ class Store:
             con.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
             con.execute("PRAGMA foreign_keys = ON")
             yield con
+        except sqlite3.Error as e:  # e.g. a file that is not an SQLite database: one line, not a traceback
+            detail = " ".join(str(e).split())
+            raise SubmissionError(f"leaderboard store ({str(self.path)!r}): {detail}.") from None
         finally:
             con.close()
 
@@ -246,7 +249,13 @@ class Store:
             row = con.execute("SELECT document FROM submissions WHERE id = ?", (submission_id,)).fetchone()
         if row is None:
             raise SubmissionError(f"submission id ({submission_id}) is not in the store {str(self.path)!r}.")
-        return json.loads(row[0])
+        try:
+            return json.loads(row[0])
+        except (ValueError, TypeError, RecursionError) as e:
+            raise SubmissionError(
+                f"leaderboard store ({str(self.path)!r}): submission #{submission_id} holds no valid JSON "
+                f"({type(e).__name__})."
+            ) from None
 
     def snapshot(self) -> tuple[tuple[Any, ...], ...]:
         """Every row of every table, in order: equal snapshots mean an unchanged store."""

@@ -26,6 +26,29 @@ UNDECLARED = "-"
 UNDECLARED_NOTE = f"knowledge {UNDECLARED}: stored before SPEC v1.1, when no class was declared."
 
 
+DATA_COLUMNS = ("competitor", "version", "kind", "knowledge", "budget", "date")
+"""Display columns whose text comes from a submission: escaped by every writer."""
+MARKDOWN_SPECIAL = "\\`|*_[]<>#~$"
+CSV_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
+
+
+def markdown_escape(text: str) -> str:
+    """``text`` as literal markdown table-cell text: markdown's specials (``|``, backticks, ``*``,
+    ``[``, a leading ``#``, ...) backslash-escaped, line breaks made spaces."""
+    text = " ".join(str(text).splitlines())
+    return "".join(f"\\{ch}" if ch in MARKDOWN_SPECIAL else ch for ch in text)
+
+
+def csv_cell(value: Any) -> Any:
+    """A csv cell a spreadsheet will not run: text starting with ``= + - @``, a tab or CR gets a
+    leading ``'`` (numbers are left as they are); a CR becomes a newline, which csv quotes."""
+    if not isinstance(value, str):
+        return value
+    if value.startswith(CSV_FORMULA_START):
+        value = "'" + value
+    return value.replace("\r\n", "\n").replace("\r", "\n")  # a bare CR would not be quoted
+
+
 def _f(x: float | None, digits: int = 3) -> str:
     return "-" if x is None else f"{x:.{digits}f}"
 
@@ -34,8 +57,8 @@ def _obj(x: float | None) -> str:
     return "-" if x is None else f"{x * 1000:.4f}"
 
 
-def notes(rows: list[LeaderboardRow]) -> list[str]:
-    """Footnotes every format prints under the table."""
+def notes(rows: list[LeaderboardRow], esc: Callable[[str], str] = str) -> list[str]:
+    """Footnotes every format prints under the table; ``esc`` escapes the names in them."""
     out = [
         f"SPEC {SPEC_VERSION}, test split. Normalised score = objective / optimum per deployment, mean over "
         "scenarios, 95% stratified bootstrap CI over seeds and deployments; IQM = interquartile mean.",
@@ -47,7 +70,8 @@ def notes(rows: list[LeaderboardRow]) -> list[str]:
         out.append("Optima unavailable for some rows: ranked by mean objective instead of normalised score.")
     partial = [r.competitor for r in rows if r.normalised is not None and r.normalised_coverage < r.episodes]
     if partial:
-        out.append(f"Normalised score over deployments with a known optimum only for: {', '.join(partial)}.")
+        names = ", ".join(esc(p) for p in partial)
+        out.append(f"Normalised score over deployments with a known optimum only for: {names}.")
     out.append(KNOWLEDGE_NOTE)
     if any(r.knowledge is None for r in rows):
         out.append(UNDECLARED_NOTE)
@@ -118,8 +142,11 @@ def to_markdown(rows: list[LeaderboardRow]) -> str:
     cols = [display_columns(r) for r in rows]
     heads = list(cols[0]) if cols else ["rank", "competitor"]
     lines = ["| " + " | ".join(heads) + " |", "|" + "|".join("---" for _ in heads) + "|"]
-    lines += ["| " + " | ".join(c[h] for h in heads) + " |" for c in cols]
-    return "\n".join(lines + [""] + [f"- {n}" for n in notes(rows)]) + "\n"
+    lines += [
+        "| " + " | ".join(markdown_escape(c[h]) if h in DATA_COLUMNS else c[h] for h in heads) + " |"
+        for c in cols
+    ]
+    return "\n".join(lines + [""] + [f"- {n}" for n in notes(rows, markdown_escape)]) + "\n"
 
 
 def to_csv(rows: list[LeaderboardRow]) -> str:
@@ -128,7 +155,7 @@ def to_csv(rows: list[LeaderboardRow]) -> str:
     if recs:
         writer = csv.DictWriter(buf, fieldnames=list(recs[0]), lineterminator="\n")
         writer.writeheader()
-        writer.writerows(recs)
+        writer.writerows({k: csv_cell(v) for k, v in rec.items()} for rec in recs)
     return buf.getvalue()
 
 
@@ -146,6 +173,7 @@ def to_rich(rows: list[LeaderboardRow]) -> Any:
     """Two rich tables (the ranking, then mean objective per scenario) as one renderable."""
     from rich.console import Group
     from rich.table import Table
+    from rich.text import Text
 
     cols = [display_columns(r) for r in rows]
     heads = list(cols[0]) if cols else ["rank", "competitor"]
@@ -165,10 +193,11 @@ def to_rich(rows: list[LeaderboardRow]) -> Any:
                 no_wrap=h in ("competitor", "rank", "norm. score [95% CI]"),
             )
         for r, c in zip(rows, cols):
-            cells = [c[h] if h != "competitor" else f"{c[h]} {r.version}" for h in wanted]
+            # Text, never a markup string: a name such as "[/x]" is shown as it is
+            cells = [Text(c[h] if h != "competitor" else f"{c[h]} {r.version}") for h in wanted]
             table.add_row(*cells, style="italic dim" if r.is_oracle else None)
         tables.append(table)
-    return Group(*tables, *notes(rows))
+    return Group(*tables, *(Text(n) for n in notes(rows)))
 
 
 def png_data_uri(png: bytes) -> str:

@@ -14,13 +14,24 @@ import dataclasses
 import hashlib
 import json
 import math
+import re
+import sys
 from collections.abc import Mapping
 from typing import Any
 
 from drone_charger_marl.constants import SPEC_VERSION
 from drone_charger_marl.episodes import replay_stages
 from drone_charger_marl.errors import InvalidActionError, InvalidActionTypeError, SubmissionError
-from drone_charger_marl.protocol import BUDGETS, KINDS, KNOWLEDGE, Competitor
+from drone_charger_marl.protocol import (
+    BUDGETS,
+    KINDS,
+    KNOWLEDGE,
+    NAME_RULE,
+    Competitor,
+    _safe_repr,
+    lookalike_of,
+    name_problem,
+)
 from drone_charger_marl.simulator import METRIC_KEYS
 from drone_charger_marl.standard_set import load_deployments
 from leaderboard.submission import SUBMISSION_FORMAT
@@ -36,6 +47,33 @@ BOOL_METRICS = ("success", "failed", "truncated")
 INT_METRICS = ("charging_stops", "stages")
 MAX_DETAIL = 5
 """At most this many missing ids are listed in a message."""
+MAX_DEPTH = 64
+"""Objects and lists nest at most this deep (an ``evaluate`` file nests 9 deep)."""
+SEED_LIMIT = 2**32
+"""Seeds are integers in [0, SEED_LIMIT)."""
+CHECKPOINT_DIGEST = re.compile(r"[0-9a-f]{64}")
+TRAIN_DISTRIBUTIONS = ("split", "generator")
+TOP_LEVEL_KEYS = (
+    "format",
+    "spec",
+    "competitor",
+    "version",
+    "kind",
+    "knowledge",
+    "budget",
+    "seed",
+    "created",
+    "results",
+    "env",
+    "train_distribution",
+    "checkpoints",
+)
+"""The top-level keys a submission may hold (SPEC 8, amendment v1.1): those ``dcmarl evaluate``
+writes, plus the optional ``env``, ``train_distribution`` and ``checkpoints``; any other is refused."""
+
+
+def _r(value: Any) -> str:
+    return _safe_repr(value)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -70,21 +108,31 @@ class VerifiedSubmission:
         return sorted({e.scenario for e in self.episodes})
 
 
-def _walk_non_finite(value: Any, path: str) -> str | None:
-    """Path of the first NaN/inf number inside ``value``, or None."""
+def _walk_non_finite(value: Any, path: str, depth: int = 0) -> str | None:
+    """Why the first bad number or nesting inside ``value`` is bad (NaN/inf, an integer beyond
+    the float range, deeper than ``MAX_DEPTH``), naming its path; or None."""
+    if depth > MAX_DEPTH:
+        return f"{path} nests deeper than {MAX_DEPTH} levels"
     if isinstance(value, float):
-        return None if math.isfinite(value) else path
+        return None if math.isfinite(value) else f"{path} is NaN or infinite"
+    if isinstance(value, int) and not isinstance(value, bool):
+        return None if abs(value) <= sys.float_info.max else f"{path} is an integer beyond the float range"
     if isinstance(value, dict):
         for k, v in value.items():
-            found = _walk_non_finite(v, f"{path}.{k}")
+            found = _walk_non_finite(v, f"{path}.{_short_key(k)}", depth + 1)
             if found:
                 return found
     elif isinstance(value, (list, tuple)):
         for i, v in enumerate(value):
-            found = _walk_non_finite(v, f"{path}[{i}]")
+            found = _walk_non_finite(v, f"{path}[{i}]", depth + 1)
             if found:
                 return found
     return None
+
+
+def _short_key(key: Any) -> str:
+    text = key if isinstance(key, str) and key.isprintable() and len(key) <= 40 else _r(key)
+    return text
 
 
 def _is_number(x: Any) -> bool:
@@ -102,7 +150,7 @@ def _check_metric(where: str, key: str, claimed: Any, actual: Any) -> None:
         ok = _is_number(claimed) and math.isclose(claimed, actual, rel_tol=REL_TOL, abs_tol=ABS_TOL)
     if not ok:
         raise SubmissionError(
-            f"{where}: claimed {key} ({claimed!r}) is not reproduced by the replay ({actual!r}); "
+            f"{where}: claimed {key} ({_r(claimed)}) is not reproduced by the replay ({_r(actual)}); "
             f"real values must agree to {REL_TOL:g} relative."
         )
 
@@ -115,10 +163,10 @@ def _digest(head: dict[str, Any], traces: list[tuple[str, list[Any]]]) -> str:
 
 def _field(sub: dict[str, Any], key: str, rule: str, ok: Any) -> Any:
     if key not in sub:
-        raise SubmissionError(f"submission field {key!r} is missing; it {rule}.")
+        raise SubmissionError(f"submission field {_r(key)} is missing; it {rule}.")
     value = sub[key]
     if not ok(value):
-        raise SubmissionError(f"submission field {key!r} ({value!r}) {rule}.")
+        raise SubmissionError(f"submission field {_r(key)} ({_r(value)}) {rule}.")
     return value
 
 
@@ -139,30 +187,49 @@ def verify_submission(sub: Any, *, registered: Mapping[str, Competitor] | None =
         raise SubmissionError(f"a submission must be a JSON object, got {type(sub).__name__}.")
     bad = _walk_non_finite(sub, "submission")
     if bad:
-        raise SubmissionError(f"{bad} is NaN or infinite; non-finite numbers are not allowed anywhere.")
-    fmt = _field(sub, "format", f"must be {SUBMISSION_FORMAT!r}", lambda v: v == SUBMISSION_FORMAT)
+        raise SubmissionError(
+            f"{bad}; numbers must be finite floats or integers within the float range, nesting at most "
+            f"{MAX_DEPTH} deep."
+        )
+    unknown = [k for k in sub if k not in TOP_LEVEL_KEYS]
+    if unknown:
+        raise SubmissionError(
+            f"submission field {_r(unknown[0])} is not a known top-level key (SPEC 8 amendment v1.1); "
+            f"allowed: {list(TOP_LEVEL_KEYS)}."
+        )
+    _check_amendment_fields(sub)
+    fmt = _field(sub, "format", f"must be {_r(SUBMISSION_FORMAT)}", lambda v: v == SUBMISSION_FORMAT)
     spec = _field(
-        sub, "spec", f"must be {SPEC_VERSION!r} (this package's spec version)", lambda v: v == SPEC_VERSION
+        sub, "spec", f"must be {_r(SPEC_VERSION)} (this package's spec version)", lambda v: v == SPEC_VERSION
     )
     del fmt
-    name = _field(
-        sub, "competitor", "must be a non-empty string", lambda v: isinstance(v, str) and v.strip() != ""
-    )
-    version = _field(sub, "version", "must be a non-empty string", lambda v: isinstance(v, str) and v != "")
-    seed = _field(sub, "seed", "must be an integer", lambda v: isinstance(v, int) and not isinstance(v, bool))
-    budget = sub.get("budget")
-    if budget is not None and budget not in BUDGETS:
+    name = _field(sub, "competitor", NAME_RULE, lambda v: name_problem(v) is None)
+    imitated = lookalike_of(name, registered or {})
+    if imitated is not None:
         raise SubmissionError(
-            f"submission field 'budget' ({budget!r}) must be null or one of {list(BUDGETS)}."
+            f"submission field 'competitor' ({_r(name)}) imitates the registered competitor {_r(imitated)} "
+            "(equal after NFKC and casefold); use that exact name or another one."
+        )
+    version = _field(sub, "version", "must be a non-empty string", lambda v: isinstance(v, str) and v != "")
+    seed = _field(
+        sub,
+        "seed",
+        "must be an integer in [0, 2**32) (not a bool)",
+        lambda v: isinstance(v, int) and not isinstance(v, bool) and 0 <= v < SEED_LIMIT,
+    )
+    budget = sub.get("budget")
+    if budget is not None and (not isinstance(budget, str) or budget not in BUDGETS):
+        raise SubmissionError(
+            f"submission field 'budget' ({_r(budget)}) must be null or one of {list(BUDGETS)}."
         )
     entry = (registered or {}).get(name)
     kind = sub.get("kind", entry.kind if entry else None)
     if kind not in KINDS:
-        raise SubmissionError(f"submission field 'kind' ({kind!r}) must be one of {list(KINDS)}.")
+        raise SubmissionError(f"submission field 'kind' ({_r(kind)}) must be one of {list(KINDS)}.")
     if entry is not None and kind != entry.kind:
         raise SubmissionError(
-            f"submission field 'kind' ({kind!r}) contradicts the registered competitor {name!r} "
-            f"(kind {entry.kind!r})."
+            f"submission field 'kind' ({_r(kind)}) contradicts the registered competitor {_r(name)} "
+            f"(kind {_r(entry.kind)})."
         )
     knowledge = _knowledge(sub, name, entry)
     results = _field(
@@ -182,6 +249,38 @@ def verify_submission(sub: Any, *, registered: Mapping[str, Competitor] | None =
     )
 
 
+def _check_amendment_fields(sub: dict[str, Any]) -> None:
+    """The optional v1.1 fields, when present: ``env`` a dict of str -> JSON scalar,
+    ``train_distribution`` one of ``TRAIN_DISTRIBUTIONS``, ``checkpoints`` scenario -> sha256 hex."""
+    if "env" in sub:
+        env = sub["env"]
+        if not isinstance(env, dict):
+            raise SubmissionError(f"submission field 'env' ({_r(env)}) must be an object of name -> scalar.")
+        for k, v in env.items():
+            if not isinstance(k, str) or not (v is None or isinstance(v, (str, int, float, bool))):
+                raise SubmissionError(
+                    f"submission field 'env' entry {_r(k)} ({_r(v)}) must map a string to a JSON scalar "
+                    "(string, number, boolean or null)."
+                )
+    if "train_distribution" in sub and sub["train_distribution"] not in TRAIN_DISTRIBUTIONS:
+        raise SubmissionError(
+            f"submission field 'train_distribution' ({_r(sub['train_distribution'])}) must be one of "
+            f"{list(TRAIN_DISTRIBUTIONS)}."
+        )
+    if "checkpoints" in sub:
+        ckpts = sub["checkpoints"]
+        if not isinstance(ckpts, dict):
+            raise SubmissionError(
+                f"submission field 'checkpoints' ({_r(ckpts)}) must be an object of scenario -> sha256 hex."
+            )
+        for k, v in ckpts.items():
+            if not isinstance(k, str) or not isinstance(v, str) or CHECKPOINT_DIGEST.fullmatch(v) is None:
+                raise SubmissionError(
+                    f"submission field 'checkpoints' entry {_r(k)} ({_r(v)}) must map a scenario to a "
+                    "64-character lowercase hex sha256."
+                )
+
+
 def _knowledge(sub: dict[str, Any], name: str, registered: Competitor | None) -> str:
     """The submission's declared knowledge class: present (SPEC v1.1), one of ``KNOWLEDGE``, and
     the registered competitor's own class for a registered name."""
@@ -198,11 +297,11 @@ def _knowledge(sub: dict[str, Any], name: str, registered: Competitor | None) ->
         )
     knowledge = sub["knowledge"]
     if not isinstance(knowledge, str) or knowledge not in KNOWLEDGE:
-        raise SubmissionError(f"submission field 'knowledge' ({knowledge!r}) must be one of {allowed}.")
+        raise SubmissionError(f"submission field 'knowledge' ({_r(knowledge)}) must be one of {allowed}.")
     if registered is not None and knowledge != registered.knowledge:
         raise SubmissionError(
-            f"submission field 'knowledge' ({knowledge!r}) contradicts the registered competitor {name!r} "
-            f"(knowledge {registered.knowledge!r})."
+            f"submission field 'knowledge' ({_r(knowledge)}) contradicts the registered competitor {_r(name)} "
+            f"(knowledge {_r(registered.knowledge)})."
         )
     return knowledge
 
@@ -225,7 +324,9 @@ def _verify_result(
     except (KeyError, ValueError) as e:
         raise SubmissionError(f"{where}: {e}") from None
     if deployments is None:
-        raise SubmissionError(f"{where}: 'scenario' ({scenario!r}) and 'split' ({split!r}) must be strings.")
+        raise SubmissionError(
+            f"{where}: 'scenario' ({_r(scenario)}) and 'split' ({_r(split)}) must be strings."
+        )
     if (scenario, split) in seen:
         raise SubmissionError(
             f"{where}: {scenario}/{split} is named twice; each (scenario, split) at most once."
@@ -245,7 +346,7 @@ def _verify_result(
         did = ep.get("deployment_id")
         if not isinstance(did, str) or did not in by_id:
             raise SubmissionError(
-                f"{here}: unknown deployment ({did!r}); {scenario}/{split} has ids {deployments[0].id} .. "
+                f"{here}: unknown deployment ({_r(did)}); {scenario}/{split} has ids {deployments[0].id} .. "
                 f"{deployments[-1].id}."
             )
         if did in done:

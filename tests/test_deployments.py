@@ -69,7 +69,9 @@ def test_infeasible_deployment_detected():
     d["charging_points"] = d["charging_points"][:1]
     d["pois"][0] = {"x": 999.0, "y": 999.0, "tau_min": 4.0, "tau_max": 8.0}  # corner: no way back
     d["pois"] = sorted(d["pois"], key=lambda p: clockwise_angle(p["x"], p["y"], (500, 500)))
-    assert not dcm.is_feasible(Deployment.from_dict(d))
+    assert not dcm.is_feasible(Deployment.from_dict(d, feasible=False))
+    with pytest.raises(DeploymentError, match="infeasible"):
+        Deployment.from_dict(d)
 
 
 @pytest.mark.parametrize(

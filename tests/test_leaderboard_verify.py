@@ -114,7 +114,7 @@ def _inf_metric(s):
 
 
 def _nan_extra_field(s):
-    s["notes"] = {"lr": math.nan}
+    s["env"] = {"lr": math.nan}
 
 
 def _missing_metric(s):
@@ -169,7 +169,7 @@ TAMPERING = {
     "wrong format": (_wrong_format, "'format'"),
     "NaN in a stage": (_nan_stage, "NaN or infinite"),
     "inf in a metric": (_inf_metric, "NaN or infinite"),
-    "NaN in an extra field": (_nan_extra_field, "submission.notes.lr"),
+    "NaN in an extra field": (_nan_extra_field, "submission.env.lr"),
     "missing metric": (_missing_metric, "['waiting_time'] are missing"),
     "bool as objective": (_bool_as_objective, "claimed objective (True)"),
     "claimed success of a failure": (_claim_success, "claimed success"),
@@ -211,7 +211,7 @@ def test_exact_duplicate_is_refused_even_with_new_extra_fields(honest, store):
     before = store.snapshot()
     again = copy.deepcopy(honest)
     again["created"] = "another day"
-    again["notes"] = "resubmitted"
+    again["env"] = {"note": "resubmitted"}
     with pytest.raises(SubmissionError, match="exact duplicate of stored submission #1"):
         store.add(verify_submission(again))
     assert store.snapshot() == before
@@ -243,12 +243,12 @@ def test_abandoned_trace_counts_as_a_failure(honest, tmp_path):
 
 def test_extra_fields_are_kept(honest, tmp_path):
     sub = copy.deepcopy(honest)
-    sub["paper_url"] = "https://example.org"
+    sub["env"] = {"paper_url": "https://example.org"}
     sub["results"][0]["episodes"][0]["metrics"]["my_metric"] = 3
     st = Store(tmp_path / "x.sqlite")
     sub_id = st.add(verify_submission(sub))
     doc = st.document(sub_id)
-    assert doc["paper_url"] == "https://example.org"
+    assert doc["env"]["paper_url"] == "https://example.org"
     assert doc["results"][0]["episodes"][0]["metrics"]["my_metric"] == 3
 
 
