@@ -440,3 +440,21 @@ def test_a_run_on_two_threads_repeats_the_one_thread_run_bit_for_bit(tmp_path, v
         sa, sb = a.state_dict(), b.state_dict()
         assert all(torch.equal(sa[k], sb[k]) for k in sa)
     assert (tmp_path / "t1" / "metrics.csv").read_text().count("\n") > 5
+
+
+def test_every_shipped_reference_checkpoint_is_its_variants_cpu_config() -> None:
+    """The shipped files are the registered method at the reference budget, nothing else."""
+    import hadmc.competitor as hc
+    from drone_charger_marl.constants import SCENARIOS
+    from leaderboard.competitors import REFERENCE_BUDGET, get_budget
+
+    budget = get_budget(REFERENCE_BUDGET)
+    shipped = 0
+    for variant in VARIANT_NAMES:
+        expected = budget_config(budget.name, budget.env_steps, variant)
+        for scenario in SCENARIOS:
+            path = hc.reference_checkpoint(variant, scenario)
+            if path is not None:
+                assert HaDMCPolicy(path, scenario).cfg == expected, path
+                shipped += 1
+    assert shipped >= 8  # HaDMC ships all eight scenarios
