@@ -201,7 +201,35 @@ def reproduce(cfg: ReproduceConfig, *, command: str, progress: bool = True) -> R
     tmp = path.with_suffix(".md.tmp")
     tmp.write_text(text)
     tmp.replace(path)
+    write_cells_archive(cfg.runs_dir, out / f"cells-{cfg.budget}.tar.xz")
     return Reproduction(path, outcomes, claims, [out / f for f in figures])
+
+
+CELL_FILES = ("submission.json", "metrics.csv", "config.json")
+"""What the cells archive keeps of each finished cell (one with a ``submission.json``)."""
+
+
+def write_cells_archive(runs_dir: pathlib.Path, path: pathlib.Path) -> int:
+    """Pack every finished cell of ``runs_dir`` (its ``CELL_FILES``) into ``path``; the cell count.
+
+    Byte-reproducible (sorted names, zeroed times and owners): a rebuild from the same cells
+    writes the same bytes, so the archive changes in git only when its cells do."""
+    import io
+    import tarfile
+
+    cells = sorted(p.parent for p in runs_dir.glob("*/*/*/seed*/" + CELL_FILES[0]))
+    tmp = path.with_name(path.name + ".tmp")
+    with tarfile.open(tmp, "w:xz") as tar:
+        for cell in cells:
+            for name in CELL_FILES:
+                f = cell / name
+                if f.is_file():
+                    data = f.read_bytes()
+                    info = tarfile.TarInfo("./" + f.relative_to(runs_dir).as_posix())
+                    info.size, info.mode, info.mtime = len(data), 0o644, 0
+                    tar.addfile(info, io.BytesIO(data))
+    tmp.replace(path)
+    return len(cells)
 
 
 def _this_run(

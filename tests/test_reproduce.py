@@ -270,3 +270,30 @@ def test_reproduce_smoke_budget_end_to_end(tmp_path) -> None:
     assert {"reward_curves_SA.png", "reward_curves_SR.png", "objective.png", "latent_SA4.png"} <= names
     assert all(p.is_file() for p in result.figures)
     assert "not run:" not in result.report.read_text()  # every competitor ran
+
+
+def test_the_cells_archive_is_rebuilt_from_the_cells_byte_for_byte(tmp_path) -> None:
+    import tarfile
+
+    from leaderboard.reproduce import write_cells_archive
+
+    runs = tmp_path / "runs"
+    for name, seed in (("GRD", 0), ("HaDMC", 1)):
+        cell = runs / name / "cpu" / "SA1" / f"seed{seed}"
+        cell.mkdir(parents=True)
+        (cell / "submission.json").write_text(f'{{"competitor": "{name}"}}')
+        (cell / "metrics.csv").write_text("step,key,value\n")
+        (cell / "checkpoint.pt").write_bytes(b"not kept")
+    (runs / "TD3" / "cpu" / "SA1" / "seed0").mkdir(parents=True)  # unfinished: no submission
+    assert write_cells_archive(runs, tmp_path / "a.tar.xz") == 2
+    first = (tmp_path / "a.tar.xz").read_bytes()
+    assert write_cells_archive(runs, tmp_path / "a.tar.xz") == 2
+    assert (tmp_path / "a.tar.xz").read_bytes() == first  # no change in git unless the cells change
+    with tarfile.open(tmp_path / "a.tar.xz") as tar:
+        names = tar.getnames()
+    assert names == [
+        "./GRD/cpu/SA1/seed0/submission.json",
+        "./GRD/cpu/SA1/seed0/metrics.csv",
+        "./HaDMC/cpu/SA1/seed1/submission.json",
+        "./HaDMC/cpu/SA1/seed1/metrics.csv",
+    ]
