@@ -1,7 +1,9 @@
 """docs/protocol.md's "add your algorithm" guide runs as written: each example's files are the
 page's code blocks (found by their ``<!-- guide:NAME/FILE -->`` markers, so the page and this test
-cannot drift), written into a fresh folder, pip-installed (editable, no deps, no build isolation),
-then the page's commands run in a subprocess; the package is uninstalled afterwards."""
+cannot drift), written into a fresh folder, pip-installed into a private ``--target`` folder of the test (no deps, no
+build isolation) that only the page's commands see (``PYTHONPATH``), then those commands run in a
+subprocess. The interpreter's own site-packages is never touched, so trainings or tests running
+beside this one never see a half-installed plugin."""
 
 from __future__ import annotations
 
@@ -25,12 +27,8 @@ def guide(example: str) -> dict[str, str]:
     return blocks
 
 
-def distribution(pyproject: str) -> str:
-    return re.search(r'^name = "([^"]+)"', pyproject, re.M)[1]
-
-
 def run_guide(example: str, tmp_path: pathlib.Path) -> subprocess.CompletedProcess:
-    """Write the example, install it, run its commands (``pip install -e .`` as the test's install;
+    """Write the example, install it, run its commands (``pip install --target`` as the test's install;
     ``dcmarl`` as this interpreter's ``leaderboard.cli``; the store in ``tmp_path``)."""
     blocks = guide(example)
     folder = tmp_path / example
@@ -38,28 +36,37 @@ def run_guide(example: str, tmp_path: pathlib.Path) -> subprocess.CompletedProce
     for name, text in blocks.items():
         if name != "commands":
             (folder / name).write_text(text)
-    pip = [sys.executable, "-m", "pip"]
     lines = blocks["commands"].replace("\\\n", " ").splitlines()
     assert lines[0].strip() == "pip install -e .", "the guide installs the plugin first"
     script = "\n".join(line for line in lines[1:] if line.strip())
+    site = tmp_path / "site"
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--no-deps",
+            "--no-build-isolation",
+            "-q",
+            "--target",
+            str(site),
+            str(folder),
+        ],
+        check=True,
+        capture_output=True,
+        text=True,
+    )
+    repo = pathlib.Path(__file__).resolve().parent.parent
     env = {
         **os.environ,
         "DCMARL_DB": str(tmp_path / "lb.sqlite"),
         "PY": sys.executable,
         "OMP_NUM_THREADS": "1",
+        "PYTHONPATH": os.pathsep.join([str(site), str(repo), os.environ.get("PYTHONPATH", "")]),
     }
-    dist = distribution(blocks["pyproject.toml"])
-    try:
-        subprocess.run(
-            [*pip, "install", "--no-deps", "--no-build-isolation", "-q", "-e", str(folder)],
-            check=True,
-            capture_output=True,
-            text=True,
-        )
-        shell = 'dcmarl() { "$PY" -m leaderboard.cli "$@"; }\nset -euo pipefail\n' + script
-        res = subprocess.run(["bash", "-c", shell], cwd=folder, env=env, capture_output=True, text=True)
-    finally:
-        subprocess.run([*pip, "uninstall", "-y", "-q", dist], capture_output=True, text=True)
+    shell = 'dcmarl() { "$PY" -m leaderboard.cli "$@"; }\nset -euo pipefail\n' + script
+    res = subprocess.run(["bash", "-c", shell], cwd=folder, env=env, capture_output=True, text=True)
     assert res.returncode == 0, res.stdout + res.stderr
     return res
 
