@@ -30,7 +30,10 @@ weights_only=True)``); nothing is pickled, and SB3 ``.zip`` files (cloudpickle) 
   filled rows (DQN, TD3), SB3's counters, last observation and episode-info buffers, the
   global torch / numpy / Python RNG states and the action space's generator, the env's
   deployment RNG and the episode in progress (its deployment and actions, replayed into the
-  fresh env: the env is deterministic given both), and this run's own counters.
+  fresh env: the env is deterministic given both), and this run's own counters. With
+  ``num_envs`` N > 1 SB3 steps an ``SB3JointVecEnv`` of N envs (SB3's own ``n_envs``,
+  ``train_freq`` and ``gradient_steps``; docs/baselines.md), and the checkpoint holds that vector
+  env's whole state (``JointVectorEnv.state_dict``) and the N episodes' running sums instead.
 
 Checkpoints are taken at the start of the first SB3 collection (an off-policy ``train_freq``
 block) after every ``checkpoint_every`` steps, where the previous collection
@@ -67,32 +70,24 @@ from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 from stable_baselines3.common.policies import BasePolicy
 from stable_baselines3.common.save_util import recursive_getattr
 
+from baselines.common import validate
 from baselines.common.budget import config_for_budget
 from baselines.common.checkpoint import load_checkpoint, one_line, remove_stale_temporaries, save_checkpoint
 from baselines.common.evaluation import JointAct, evaluate_objective
 from baselines.common.joint_policy import JointViewPolicy
 from baselines.common.logger import RunLogger
+from baselines.common.loop import arrays_of, tensors_of
 from baselines.common.seeding import numpy_state, set_numpy_state
 from baselines.common.splits import train_eval_split
 from drone_charger_marl import constants as C
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.errors import CheckpointError, ConfigError, UnknownNameError
 from drone_charger_marl.joint import BoxJointActions, DiscreteJointActions, JointEnv
+from drone_charger_marl.sb3_vec import SB3JointVecEnv
 from drone_charger_marl.standard_set import check_scenario, load_deployments
 
 RUN_STATE_KIND = "sb3-run"
 POLICY_KIND = "sb3-policy"
-
-
-def _positive_int(name: str, value: Any) -> None:
-    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-        raise ConfigError(f"{name} ({value!r}) must be a positive integer.")
-
-
-def _unit_interval(name: str, value: Any, closed_low: bool = False) -> None:
-    ok = (0 <= value <= 1) if closed_low else (0 < value <= 1)
-    if not isinstance(value, (int, float)) or isinstance(value, bool) or not ok:
-        raise ConfigError(f"{name} ({value!r}) must be in {'[0' if closed_low else '(0'}, 1].")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -118,22 +113,26 @@ class SB3Config:
     """Adam learning rate."""
     device: str = "cpu"
     """torch device for SB3 (``cpu``, ``cuda``, ``auto``); these small MLPs run fastest on CPU."""
+    num_envs: int = 1
+    """SB3's ``n_envs``: 1 is one ``JointEnv`` adapter in SB3's ``DummyVecEnv`` (as before); N > 1
+    an ``SB3JointVecEnv`` of N envs (``drone_charger_marl.sb3_vec``). ``total_steps`` must then be a
+    multiple of N: SB3 steps all its envs at once, so the budget ends on a whole vector step."""
+    gradient_steps: int = 1
+    """SB3's ``gradient_steps``: gradient steps per round of ``train_freq`` steps of the vector env."""
 
     def __post_init__(self) -> None:
-        for name in ("total_steps", "eval_every", "eval_deployments", "checkpoint_every"):
-            _positive_int(name, getattr(self, name))
+        names = ("total_steps", "eval_every", "eval_deployments", "checkpoint_every", "num_envs")
+        validate.fields(self, (*names, "gradient_steps"), validate.positive_int)
+        if self.total_steps % self.num_envs:
+            raise ConfigError(
+                f"total_steps ({self.total_steps}) must be a multiple of num_envs ({self.num_envs}): SB3 "
+                "steps every env at once, so a run of N envs takes its env steps N at a time."
+            )
         if self.reward not in ("paper", "sparse"):
             raise ConfigError(f"reward ({self.reward!r}) must be 'paper' or 'sparse'.")
-        if (
-            not isinstance(self.hidden, tuple)
-            or not self.hidden
-            or not all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in self.hidden)
-        ):
-            raise ConfigError(f"hidden ({self.hidden!r}) must be a non-empty tuple of positive integers.")
-        _unit_interval("gamma", self.gamma)
-        _unit_interval("learning_rate", self.learning_rate)
-        if self.device not in ("cpu", "cuda", "auto"):
-            raise ConfigError(f"device ({self.device!r}) must be one of ('cpu', 'cuda', 'auto').")
+        validate.widths("hidden", self.hidden)
+        validate.fields(self, ("gamma", "learning_rate"), validate.unit_interval)
+        validate.one_of("device", self.device, ("cpu", "cuda", "auto"))
 
     def algo_kwargs(self) -> dict[str, Any]:
         """Keyword arguments of the SB3 constructor (besides policy, env, seed, device)."""
@@ -155,7 +154,8 @@ class DQNConfig(SB3Config):
     batch_size: int = 256
     """Mini-batch size (the paper's b_mu)."""
     train_freq: int = 4
-    """Env steps per gradient step (SB3 default)."""
+    """Steps of the (vector) env per round of ``gradient_steps`` updates (SB3 default; SB3's unit:
+    with ``num_envs`` N a round comes every ``train_freq * N`` env steps)."""
     target_update_interval: int = 1_000
     """Env steps between hard target-network copies (SB3: 1e4, too slow for 2e5-step budgets)."""
     exploration_fraction: float = 0.3
@@ -165,10 +165,10 @@ class DQNConfig(SB3Config):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("buffer_size", "learning_starts", "batch_size", "train_freq", "target_update_interval"):
-            _positive_int(name, getattr(self, name))
-        _unit_interval("exploration_fraction", self.exploration_fraction)
-        _unit_interval("exploration_final_eps", self.exploration_final_eps, closed_low=True)
+        names = ("buffer_size", "learning_starts", "batch_size", "train_freq", "target_update_interval")
+        validate.fields(self, names, validate.positive_int)
+        validate.unit_interval("exploration_fraction", self.exploration_fraction)
+        validate.unit_interval("exploration_final_eps", self.exploration_final_eps, closed_low=True)
 
     def algo_kwargs(self) -> dict[str, Any]:
         return dict(
@@ -178,6 +178,7 @@ class DQNConfig(SB3Config):
             batch_size=self.batch_size,
             gamma=self.gamma,
             train_freq=self.train_freq,
+            gradient_steps=self.gradient_steps,
             target_update_interval=self.target_update_interval,
             exploration_fraction=self.exploration_fraction,
             exploration_final_eps=self.exploration_final_eps,
@@ -208,15 +209,21 @@ class TD3Config(SB3Config):
     """Target smoothing noise clip (SB3 default)."""
     tau: float = 5e-3
     """Soft target update (SB3 default, the paper's delta)."""
+    train_freq: int = 1
+    """Steps of the (vector) env per round of ``gradient_steps`` updates (SB3 default: one update per
+    env step with one env; SB3's unit: with ``num_envs`` N a round comes every ``train_freq * N`` env steps)."""
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        for name in ("buffer_size", "learning_starts", "batch_size", "policy_delay"):
-            _positive_int(name, getattr(self, name))
-        for name in ("action_noise", "target_policy_noise", "target_noise_clip"):
-            if not isinstance(getattr(self, name), (int, float)) or getattr(self, name) < 0:
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a number >= 0.")
-        _unit_interval("tau", self.tau)
+        validate.fields(
+            self,
+            ("buffer_size", "learning_starts", "batch_size", "policy_delay", "train_freq"),
+            validate.positive_int,
+        )
+        validate.fields(
+            self, ("action_noise", "target_policy_noise", "target_noise_clip"), validate.non_negative, True
+        )
+        validate.unit_interval("tau", self.tau)
 
     def algo_kwargs(self) -> dict[str, Any]:
         return dict(
@@ -229,6 +236,8 @@ class TD3Config(SB3Config):
             policy_delay=self.policy_delay,
             target_policy_noise=self.target_policy_noise,
             target_noise_clip=self.target_noise_clip,
+            train_freq=self.train_freq,
+            gradient_steps=self.gradient_steps,
             action_noise=NormalActionNoise(np.zeros(2), np.full(2, self.action_noise)),
             policy_kwargs={"net_arch": list(self.hidden)},
         )
@@ -248,6 +257,14 @@ BUDGET_LENGTHS: dict[str, dict[str, int]] = {
         "target_update_interval": 100,
     },
     "cpu": {},
+    # 16 envs (SB3JointVecEnv), 2 gradient steps per vector step: 1/8 update per env step
+    "1M": {
+        "num_envs": 16,
+        "train_freq": 1,
+        "gradient_steps": 2,
+        "eval_every": 20_000,
+        "checkpoint_every": 20_000,
+    },
     "paper": {"eval_every": 50_000, "checkpoint_every": 50_000},
 }
 """Lengths per leaderboard budget (fields a config lacks are skipped; env steps come from the budget)."""
@@ -284,6 +301,21 @@ def make_adapter(name: str, env: JointEnv) -> gym.ActionWrapper:
     if name == "TD3":
         return BoxJointActions(env)
     return DiscreteJointActions(env, times=C.DQN_TIMES)
+
+
+def make_train_env(name: str, cfg: SB3Config, deployments: list[Deployment]) -> gym.Env | SB3JointVecEnv:
+    """The env SB3 trains ``name`` on: with ``cfg.num_envs`` 1 the paper's adapter around one
+    ``JointEnv`` (in an ``_EpisodeTape``, for mid-episode checkpoints; SB3 wraps it in its
+    ``DummyVecEnv``), else an ``SB3JointVecEnv`` of that many envs with the same adapter's space."""
+    if cfg.num_envs == 1:
+        return _EpisodeTape(make_adapter(name, JointEnv(deployments=deployments, reward=cfg.reward)))
+    actions = "box" if name == "TD3" else "discrete"
+    return SB3JointVecEnv(cfg.num_envs, actions=actions, deployments=list(deployments), reward=cfg.reward)
+
+
+def build_model(name: str, cfg: SB3Config, env: gym.Env | SB3JointVecEnv, seed: int) -> BaseAlgorithm:
+    """SB3's ``name`` with ``cfg``'s settings on ``env`` (``make_train_env``), seeded ``seed``."""
+    return _algo_class(name)("MlpPolicy", env, seed=seed, device=cfg.device, verbose=0, **cfg.algo_kwargs())
 
 
 def joint_act(name: str, model: BaseAlgorithm | BasePolicy, adapter: gym.ActionWrapper) -> JointAct:
@@ -667,8 +699,8 @@ class _ForwardToRunLogger(KVWriter):
 
 
 def _collection_steps(model: BaseAlgorithm) -> int:
-    """Env steps SB3 takes between two checks of its total: ``train_freq`` (our configs count steps)."""
-    return int(model.train_freq.frequency)  # type: ignore[union-attr]
+    """Env steps SB3 takes between two checks of its total: ``train_freq`` steps of its N envs."""
+    return int(model.train_freq.frequency) * model.n_envs  # type: ignore[union-attr]
 
 
 class _RunCallback(BaseCallback):
@@ -678,7 +710,9 @@ class _RunCallback(BaseCallback):
     def __init__(self, run: SB3Run) -> None:
         super().__init__()
         self.run = run
-        self.ep_return, self.ep_len = run.episode  # a resumed run continues its episode's sums
+        # a resumed run continues its episodes' sums (one per env)
+        self.ep_return = np.array(run.episode[0], dtype=np.float64).reshape(-1)
+        self.ep_len = np.array(run.episode[1], dtype=np.int64).reshape(-1)
         run.callback = self
         self.start = 0
 
@@ -687,23 +721,25 @@ class _RunCallback(BaseCallback):
 
     def _on_step(self) -> bool:
         run, steps = self.run, self.num_timesteps
-        self.ep_return += float(self.locals["rewards"][0])
+        self.ep_return += np.asarray(self.locals["rewards"], dtype=np.float64)
         self.ep_len += 1
         if steps >= run.state["next_eval"]:
-            run.state["next_eval"] += run.cfg.eval_every
+            while run.state["next_eval"] <= steps:
+                run.state["next_eval"] += run.cfg.eval_every
             run.evaluate(steps)
-        if self.locals["dones"][0]:
-            m = self.locals["infos"][0]["metrics"]
+        ended = np.flatnonzero(self.locals["dones"])
+        if ended.size:  # with several envs: the means over the episodes that ended in this step
+            infos = self.locals["infos"]
             run.logger.log(
                 steps,
                 {
-                    "charts/episodic_return": self.ep_return,
-                    "charts/episode_length": self.ep_len,
-                    "charts/objective": m["objective"],
-                    "charts/success": float(m["success"]),
+                    "charts/episodic_return": float(self.ep_return[ended].mean()),
+                    "charts/episode_length": float(self.ep_len[ended].mean()),
+                    "charts/objective": float(np.mean([infos[i]["metrics"]["objective"] for i in ended])),
+                    "charts/success": float(np.mean([float(infos[i]["metrics"]["success"]) for i in ended])),
                 },
             )
-            self.ep_return, self.ep_len = 0.0, 0
+            self.ep_return[ended], self.ep_len[ended] = 0.0, 0
         # SB3 checks the total only between collections (DQN's and TD3's train_freq steps): when
         # the budget ends inside one, stop there
         return steps < run.cfg.total_steps or (steps - self.start) % _collection_steps(self.model) == 0
@@ -731,7 +767,7 @@ class SB3Run:
         self.name, self.scenario, self.cfg, self.seed = name, check_scenario(scenario), cfg, seed
         self.out_dir = pathlib.Path(out_dir)
         train_deps, self.eval_deps = train_eval_split(self.scenario, cfg.eval_deployments)
-        self.env = _EpisodeTape(make_adapter(name, JointEnv(deployments=train_deps, reward=cfg.reward)))
+        self.env = make_train_env(name, cfg, train_deps)
         self.eval_adapter = make_adapter(name, JointEnv(deployments=self.eval_deps))
         self.state: dict[str, Any] = {
             "next_eval": cfg.eval_every,
@@ -740,8 +776,9 @@ class SB3Run:
         }
         self.model: BaseAlgorithm | None = None
         self.logger: RunLogger | None = None
-        self.episode: tuple[float, int] = (0.0, 0)
-        """The return and length so far of the episode in progress when the run (re)started."""
+        self.episode: tuple[Any, Any] = ([0.0] * cfg.num_envs, [0] * cfg.num_envs)
+        """The returns and lengths so far of the episodes in progress (one per env) when the run
+        (re)started."""
         self.callback: _RunCallback | None = None
 
     LEGACY_FILES: ClassVar[tuple[str, ...]] = ("run_state.pt", "model.zip", "replay.pkl")
@@ -768,9 +805,17 @@ class SB3Run:
     def checkpoint(self) -> None:
         """The whole run, between two collections (see the module docstring), as ``checkpoint.pt``."""
         self.logger.flush()
-        episode = (
+        returns, lengths = (
             (self.callback.ep_return, self.callback.ep_len) if self.callback is not None else self.episode
         )
+        returns = [float(r) for r in np.asarray(returns).reshape(-1)]
+        lengths = [int(n) for n in np.asarray(lengths).reshape(-1)]
+        if isinstance(self.env, SB3JointVecEnv):  # the whole vector env, episodes in progress included
+            episode: dict[str, Any] = {"return": returns, "length": lengths}
+            env_state: dict[str, Any] = {"vector": tensors_of(self.env.venv.state_dict())}
+        else:
+            episode = {"return": returns[0], "length": lengths[0]}
+            env_state = self.env.state_dict()
         save_checkpoint(
             self.files["checkpoint"],
             RUN_STATE_KIND,
@@ -781,15 +826,14 @@ class SB3Run:
                 "config": self.cfg.to_dict(),
                 "num_timesteps": int(self.model.num_timesteps),
                 "run": dict(self.state),
-                "episode": {"return": float(episode[0]), "length": int(episode[1])},
+                "episode": episode,
                 "model": _model_state(self.model),
-                "env": self.env.state_dict(),
+                "env": env_state,
                 "rng": _global_rng_state(),
             },
         )
 
     def _build(self, resume: bool) -> int:
-        algo = _algo_class(self.name)
         f = self.files
         for path in f.values():
             remove_stale_temporaries(path)  # of a write that a kill interrupted
@@ -807,15 +851,17 @@ class SB3Run:
         saved = None
         if resume and f["checkpoint"].exists():
             saved = load_checkpoint(f["checkpoint"], (RUN_STATE_KIND,))
-            theirs = (saved.get("competitor"), saved.get("scenario"), saved.get("seed"), saved.get("config"))
+            config = saved.get("config")
+            if isinstance(config, dict):  # runs saved before a field existed had its default
+                fields = dataclasses.fields(type(self.cfg))
+                config = {**{x.name: x.default for x in fields if x.name not in config}, **config}
+            theirs = (saved.get("competitor"), saved.get("scenario"), saved.get("seed"), config)
             if theirs != (self.name, self.scenario, self.seed, self.cfg.to_dict()):
                 raise CheckpointError(
                     f"checkpoint in {str(self.out_dir)!r} is {theirs[0]} on {theirs[1]}, seed {theirs[2]}, config "
                     f"{theirs[3]}; this run is {self.name} on {self.scenario}, seed {self.seed}, config {self.cfg.to_dict()}."
                 )
-        self.model = algo(
-            "MlpPolicy", self.env, seed=self.seed, device=self.cfg.device, verbose=0, **self.cfg.algo_kwargs()
-        )
+        self.model = build_model(self.name, self.cfg, self.env, self.seed)
         if saved is None:
             return 0
         where = f"checkpoint ({str(f['checkpoint'])!r})"
@@ -823,12 +869,24 @@ class SB3Run:
         if int(saved["num_timesteps"]) < self.cfg.total_steps:  # a finished run collects nothing more
             # (and its last checkpoint may follow a collection stopped at the budget, after SB3 stepped
             # the env but before it took the new observation)
-            obs = _EpisodeTape.restore(self.model.get_env().envs[0], self.env, saved["env"], where)
-            if not np.array_equal(obs, self.model._last_obs[0]):
-                raise CheckpointError(f"{where}: replaying its episode does not give its last observation.")
+            if isinstance(self.env, SB3JointVecEnv):
+                try:
+                    self.env.venv.load_state_dict(arrays_of(saved["env"]["vector"]))
+                except (KeyError, TypeError, ValueError, ConfigError) as e:
+                    raise CheckpointError(
+                        f"{where}: its env state does not fit this run: {one_line(e)}"
+                    ) from e
+                if not np.array_equal(self.env.venv.sim.obs, self.model._last_obs):
+                    raise CheckpointError(f"{where}: its env state does not give its last observations.")
+            else:
+                obs = _EpisodeTape.restore(self.model.get_env().envs[0], self.env, saved["env"], where)
+                if not np.array_equal(obs, self.model._last_obs[0]):
+                    raise CheckpointError(
+                        f"{where}: replaying its episode does not give its last observation."
+                    )
         for key in self.state:
             self.state[key] = saved["run"][key]
-        self.episode = (float(saved["episode"]["return"]), int(saved["episode"]["length"]))
+        self.episode = (saved["episode"]["return"], saved["episode"]["length"])
         _set_global_rng_state(saved["rng"])
         return int(saved["num_timesteps"])
 

@@ -56,6 +56,10 @@ SCENARIO_SIZES = {
 SCENARIOS = tuple(SCENARIO_SIZES)
 SPLITS = ("train", "test")
 SPLIT_SIZES = {"train": 100, "test": 50}
+TRAIN_DISTRIBUTIONS = ("split", "generator")
+"""Where a learner's training deployments come from (SPEC v1.1 ``train_distribution``): the
+scenario's standard train split, or fresh deployments of its own generator, seeds disjoint from
+the standard set's (``standard_set.generator_deployments``)."""
 
 # --- Stages (SPEC 3) ------------------------------------------------------------------
 TRUNCATION_FACTOR = 3

@@ -14,7 +14,7 @@ import numpy as np
 
 from drone_charger_marl.errors import ConfigError, DeploymentError
 from drone_charger_marl.feasibility import is_feasible_layout
-from drone_charger_marl.params import PhysicalParams
+from drone_charger_marl.params import PhysicalParams, _finite, _show
 
 
 def clockwise_angle(x: float, y: float, centre: tuple[float, float]) -> float:
@@ -44,10 +44,39 @@ class Deployment:
     """Extra fields of the source dict, kept on a round trip."""
 
     def __post_init__(self) -> None:
+        """Arrays as read-only float64 of consistent shapes, finite; ``from_dict`` checks the rest
+        (area, order, depot, feasibility). A deployment built in Python is checked too, so that the
+        env never meets a shape or a NaN it cannot step."""
+        if not isinstance(self.params, PhysicalParams):
+            raise DeploymentError(
+                f"deployment {_show(self.id)}: params ({_show(self.params)}) must be a PhysicalParams."
+            )
         for name in ("poi_xy", "tau_min", "tau_max", "cp_xy"):
-            arr = np.array(getattr(self, name), dtype=np.float64)
+            value = getattr(self, name)
+            try:
+                arr = np.array(value, dtype=np.float64)
+            except (TypeError, ValueError, OverflowError):
+                raise DeploymentError(
+                    f"deployment {_show(self.id)}: {name} ({_show(value)}) must be an array of numbers."
+                ) from None
+            if not np.isfinite(arr).all():
+                raise DeploymentError(f"deployment {_show(self.id)}: {name} ({_show(value)}) must be finite.")
             arr.setflags(write=False)
             object.__setattr__(self, name, arr)
+        n = self.poi_xy.shape[0] if self.poi_xy.ndim == 2 else 0
+        m = self.cp_xy.shape[0] if self.cp_xy.ndim == 2 else 0
+        shapes = {"poi_xy": (n, 2), "tau_min": (n,), "tau_max": (n,), "cp_xy": (m, 2)}
+        for name, shape in shapes.items():
+            arr = getattr(self, name)
+            if arr.shape != shape or shape[0] < 1:
+                raise DeploymentError(
+                    f"deployment {_show(self.id)}: {name} has shape {arr.shape}; poi_xy must be (n, 2), "
+                    "tau_min and tau_max (n,), cp_xy (m, 2), with n >= 1 PoIs and m >= 1 charging points."
+                )
+        if not ((self.tau_min > 0.0).all() and (self.tau_max >= self.tau_min).all()):
+            raise DeploymentError(
+                f"deployment {_show(self.id)}: observation times must have 0 < tau_min <= tau_max at every PoI."
+            )
 
     @property
     def n(self) -> int:
@@ -99,28 +128,28 @@ class Deployment:
             if key not in d:
                 raise fail(key, "is missing.")
         ident = d["id"]
-        if not isinstance(ident, str) or not ident:
-            raise fail("id", f"({ident!r}) must be a non-empty string.")
+        if not isinstance(ident, str) or not ident or not ident.isprintable():
+            raise fail("id", f"({_show(ident)}) must be a non-empty string of printable characters.")
         src = f"{source} [{ident}]"
 
         def bad(field: str, rule: str) -> DeploymentError:
             return DeploymentError(f"{src}: field {field!r} {rule}")
 
         if not isinstance(d["scenario"], str):
-            raise bad("scenario", f"({d['scenario']!r}) must be a string.")
-        if d["type"] not in ("A", "R"):
-            raise bad("type", f"({d['type']!r}) must be 'A' or 'R'.")
+            raise bad("scenario", f"({_show(d['scenario'])}) must be a string.")
+        if not isinstance(d["type"], str) or d["type"] not in ("A", "R"):
+            raise bad("type", f"({_show(d['type'])}) must be 'A' or 'R'.")
         seed = d.get("seed")
-        if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool)):
-            raise bad("seed", f"({seed!r}) must be an integer or null.")
+        if seed is not None and (not isinstance(seed, int) or isinstance(seed, bool) or seed < 0):
+            raise bad("seed", f"({_show(seed)}) must be an integer >= 0 (the generator's seed) or null.")
         try:
             params = PhysicalParams.from_dict(d.get("params", {}))
         except (ConfigError, TypeError) as e:
             raise bad("params", f"is invalid: {e}") from e
 
         def number(field: str, value: Any) -> float:
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                raise bad(field, f"({value!r}) must be a finite number.")
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not _finite(value):
+                raise bad(field, f"({_show(value)}) must be a finite number.")
             return float(value)
 
         def in_area(field: str, value: Any) -> float:
@@ -135,7 +164,7 @@ class Deployment:
         xy, lo, hi = [], [], []
         for k, p in enumerate(pois):
             if not isinstance(p, dict):
-                raise bad(f"pois[{k}]", f"({p!r}) must be an object with x, y, tau_min, tau_max.")
+                raise bad(f"pois[{k}]", f"({_show(p)}) must be an object with x, y, tau_min, tau_max.")
             for key in ("x", "y", "tau_min", "tau_max"):
                 if key not in p:
                     raise bad(f"pois[{k}].{key}", "is missing.")
@@ -162,7 +191,7 @@ class Deployment:
         cxy = []
         for k, c in enumerate(cps):
             if not isinstance(c, dict) or "x" not in c or "y" not in c:
-                raise bad(f"charging_points[{k}]", f"({c!r}) must be an object with x and y.")
+                raise bad(f"charging_points[{k}]", f"({_show(c)}) must be an object with x and y.")
             cxy.append(
                 (in_area(f"charging_points[{k}].x", c["x"]), in_area(f"charging_points[{k}].y", c["y"]))
             )

@@ -12,8 +12,8 @@ from pettingzoo import ParallelEnv
 
 from drone_charger_marl.deployment import Deployment, check_feasible
 from drone_charger_marl.errors import ConfigError, InvalidActionError
-from drone_charger_marl.observation import ObservationEncoder, observation_space
-from drone_charger_marl.reward import RewardConfig
+from drone_charger_marl.observation import ObservationEncoder, check_observation, observation_space
+from drone_charger_marl.reward import RewardConfig, check_rate
 from drone_charger_marl.simulator import Simulator, StageResult
 from drone_charger_marl.spaces import _short, charger_action_space, drone_action_space, parse_hybrid
 
@@ -38,24 +38,46 @@ def resolve_deployments(
     if sum(given) != 1:
         raise ConfigError(
             "give exactly one of deployment=, scenario= (with split=) or deployments=; "
-            f"got deployment={deployment!r}, scenario={scenario!r}, deployments="
+            f"got deployment={_short(deployment)}, scenario={_short(scenario)}, deployments="
             f"{'<list>' if deployments is not None else None}."
         )
     if deployment is not None:
         if isinstance(deployment, str):
             deployment = standard_set.get_deployment(deployment)
         if not isinstance(deployment, Deployment):
-            raise ConfigError(f"deployment ({deployment!r}) must be a Deployment or a standard id.")
+            raise ConfigError(f"deployment ({_short(deployment)}) must be a Deployment or a standard id.")
         return [deployment]
     if scenario is not None:
+        for name, value in (("scenario", scenario), ("split", split)):
+            if not isinstance(value, str):  # a list would reach a dict lookup: TypeError, unhashable
+                raise ConfigError(f"{name} ({_short(value)}) must be a string, e.g. 'SA1' and 'train'.")
         return standard_set.load_deployments(scenario, standard_set.check_split(split))
-    out = list(deployments or [])
+    if isinstance(deployments, (str, bytes, dict, Deployment)):  # iterable, but not a sequence of them
+        out = []
+    else:
+        try:
+            out = list(deployments)
+        except TypeError:
+            out = []
     if not out or not all(isinstance(d, Deployment) for d in out):
-        raise ConfigError("deployments= must be a non-empty sequence of Deployment.")
+        raise ConfigError(f"deployments= ({_short(deployments)}) must be a non-empty sequence of Deployment.")
     sizes = {(d.n, d.m) for d in out}
     if len(sizes) != 1:
         raise ConfigError(f"deployments= must share one (n, m) so spaces are fixed; got {sorted(sizes)}.")
     return out
+
+
+def resolve_reward(reward: Any, reward_config: Any) -> RewardConfig:
+    """The env's ``RewardConfig``: ``reward_config`` when given (a ``RewardConfig``, else a
+    ``ConfigError``: a string there would only fail at the first step), else ``RewardConfig(kind=reward)``."""
+    if reward_config is None:
+        return RewardConfig(kind=reward)
+    if not isinstance(reward_config, RewardConfig):
+        raise ConfigError(
+            f"reward_config ({_short(reward_config)}) must be a RewardConfig or None "
+            "(reward='paper' | 'sparse' | ... names a kind)."
+        )
+    return reward_config
 
 
 SEED_LIMIT = 2**32
@@ -94,13 +116,17 @@ class DroneChargerParallelEnv(ParallelEnv):
     ## Observation Space
     ``Box(0, high, (10 + 6 + 5 n + 3 m,), float32)``, the same for both agents (the paper's
     joint state, fully observed). Layout in ``drone_charger_marl.observation``; most
-    features lie in [0, 1]. ``state()`` returns the same vector.
+    features lie in [0, 1]. ``state()`` returns the same vector. ``observation="relative"``
+    appends ``3 + 3 m`` physical quantities seen from the drone (flight times and energy left
+    to the next target and to each charging point, the charger's travel times, stages left).
 
     ## Rewards
     Shared by both agents. ``reward="paper"`` (default): the paper's four cases
     (observation, charging, failure -20 x (n - sum nu), completion 40 x u/t); see
     ``drone_charger_marl.reward``. ``reward="sparse"``: u(E)/t(E) at a successful end,
-    else 0. Rewards train; the leaderboard scores the objective in ``info["metrics"]``.
+    else 0. ``reward="rate"``: utility gained minus rho x time taken, each stage (utility
+    units), a failed episode -1 in all; rho is ``set_rate(rho)`` (0 at first).
+    Rewards train; the leaderboard scores the objective in ``info["metrics"]``.
 
     ## Starting State
     Both vehicles at the depot (charging point 0), battery full, clocks 0. With
@@ -117,8 +143,9 @@ class DroneChargerParallelEnv(ParallelEnv):
 
     ## Arguments
     ``deployment`` (a Deployment or a standard id), or ``scenario`` + ``split``, or
-    ``deployments`` (one of the three); ``reward`` ("paper" | "sparse"), ``reward_config``
-    (a ``RewardConfig``, overrides ``reward``), ``render_mode``.
+    ``deployments`` (one of the three); ``reward`` ("paper" | "sparse" | "rate"),
+    ``reward_config`` (a ``RewardConfig``, overrides ``reward``), ``observation`` ("spec" |
+    "relative"), ``render_mode``.
 
     ## Version History
     * v1: first version (SPEC v1).
@@ -140,19 +167,23 @@ class DroneChargerParallelEnv(ParallelEnv):
         reward: str = "paper",
         reward_config: RewardConfig | None = None,
         render_mode: str | None = None,
+        observation: str = "spec",
     ) -> None:
+        self.observation = check_observation(observation)
+        """The observation option: ``"spec"`` (SPEC's vector) or ``"relative"`` (appended block)."""
+        self.reward_config = resolve_reward(reward, reward_config)
+        self._rate = self.reward_config.rate
         self.deployments = resolve_deployments(deployment, scenario, split, deployments)
         for k, d in enumerate(self.deployments):
             check_feasible(d, "deployment" if deployment is not None else f"deployments[{k}]")
-        self.reward_config = reward_config if reward_config is not None else RewardConfig(kind=reward)
         if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ConfigError(f"render_mode ({render_mode!r}) must be None or one of {RENDER_MODES}.")
+            raise ConfigError(f"render_mode ({_short(render_mode)}) must be None or one of {RENDER_MODES}.")
         self.render_mode = render_mode
         first = self.deployments[0]
         self.n, self.m = first.n, first.m
         self.possible_agents = list(AGENTS)
         self.agents: list[str] = []
-        self._obs_space = observation_space(self.n, self.m)
+        self._obs_space = observation_space(self.n, self.m, self.observation)
         self._action_spaces = {
             DRONE: drone_action_space(first.params),
             CHARGER: charger_action_space(self.m, first.params),
@@ -175,7 +206,23 @@ class DroneChargerParallelEnv(ParallelEnv):
 
     def _check_agent(self, agent: str) -> None:
         if agent not in AGENTS:
-            raise ConfigError(f"agent ({agent!r}) must be one of {list(AGENTS)}.")
+            raise ConfigError(f"agent ({_short(agent)}) must be one of {list(AGENTS)}.")
+
+    @property
+    def rate(self) -> float:
+        """rho of the rate reward (utility per time unit)."""
+        return self._rate
+
+    def set_rate(self, rate: float) -> None:
+        """Set rho of ``reward="rate"`` (a finite number >= 0), from the next stage on: a learner's
+        Dinkelbach update, e.g. the mean objective of its recent episodes."""
+        if self.reward_config.kind != "rate":
+            raise ConfigError(
+                f"set_rate needs reward='rate'; this env's reward is {self.reward_config.kind!r}."
+            )
+        self._rate = check_rate(rate)
+        for sim, _ in self._sims.values():
+            sim.set_rate(self._rate)
 
     @property
     def deployment(self) -> Deployment:
@@ -213,7 +260,8 @@ class DroneChargerParallelEnv(ParallelEnv):
         cached = self._sims.get(d.id)
         if cached is None or cached[0].deployment is not d:
             sim = Simulator(d, self.reward_config)
-            cached = (sim, ObservationEncoder(sim))
+            sim.set_rate(self._rate)
+            cached = (sim, ObservationEncoder(sim, self.observation))
             self._sims[d.id] = cached
         self.sim, self._encoder = cached
         self.sim.reset()
@@ -250,7 +298,7 @@ class DroneChargerParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("step() called with no live agents; call reset() first.")
         if not isinstance(actions, dict):
-            raise InvalidActionError(f"actions ({actions!r}) must be a dict {{agent: action}}.")
+            raise InvalidActionError(f"actions ({_short(actions)}) must be a dict {{agent: action}}.")
         if len(actions) != 2 or DRONE not in actions or CHARGER not in actions:
             missing = [a for a in AGENTS if a not in actions]
             if missing:

@@ -18,7 +18,8 @@ import numpy as np
 
 from drone_charger_marl.deployment import Deployment
 from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
-from drone_charger_marl.errors import InvalidActionError, KnowledgeError
+from drone_charger_marl.errors import ConfigError, InvalidActionError, KnowledgeError
+from drone_charger_marl.options import policy_observation
 from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.spaces import parse_hybrid
 
@@ -163,9 +164,19 @@ def run_episode(
     ``observation_only`` (for competitors of knowledge ``"none"``): ``policy.reset`` gets an
     ``ObservationOnlyEnv`` instead of ``env``, and every infos dict handed to ``act`` is checked
     to hold plain data only; a policy that reads more raises ``KnowledgeError``.
+
+    The env is built with the observation option the policy was trained with
+    (``options.training_record``); an ``env`` given with another one is a ``ConfigError``. Its
+    reward stays SPEC's: rewards do not change a trace, and the metrics are the objective's.
     """
+    observation = policy_observation(policy)
     if env is None:
-        env = DroneChargerParallelEnv(deployment=deployment)
+        env = DroneChargerParallelEnv(deployment=deployment, observation=observation)
+    elif getattr(env, "observation", "spec") != observation:
+        raise ConfigError(
+            f"env observation ({getattr(env, 'observation', 'spec')!r}) is not the one the policy was trained "
+            f"with ({observation!r}); build the env with observation={observation!r}."
+        )
     obs, infos = env.reset(seed=seed, options={"deployment": deployment})
     policy.reset(ObservationOnlyEnv(env) if observation_only else env)
     stages: list[dict[str, list[float]]] = []

@@ -24,6 +24,7 @@ no ``action_masks()``: MaskablePPO does not apply); both adapters report the 2m 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -33,10 +34,10 @@ from gymnasium import spaces
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.deployment import Deployment
-from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv
-from drone_charger_marl.errors import InvalidActionError
+from drone_charger_marl.env import CHARGER, DRONE, DroneChargerParallelEnv, check_seed
+from drone_charger_marl.errors import ConfigError, InvalidActionError, InvalidActionTypeError
 from drone_charger_marl.reward import RewardConfig
-from drone_charger_marl.spaces import hybrid_space, parse_hybrid
+from drone_charger_marl.spaces import _short, as_array, hybrid_space, parse_hybrid
 
 
 def split_joint(a_dis: int, m: int) -> tuple[int, int]:
@@ -66,7 +67,9 @@ class JointEnv(gym.Env):
     ``DroneChargerParallelEnv`` (shared reward, same state vector); ``info`` carries
     ``action_mask`` (int8) over 2m, ``metrics`` at the end, and ``applied_action`` per agent.
     Arguments as for the ParallelEnv (``deployment`` | ``scenario`` + ``split`` |
-    ``deployments``; ``reward``; ``reward_config``; ``render_mode``).
+    ``deployments``; ``reward``; ``reward_config``; ``observation``; ``render_mode``), also as
+    ``gymnasium.make`` kwargs. ``set_rate(rho)`` sets rho of ``reward="rate"`` (through wrappers:
+    ``env.unwrapped.set_rate`` or ``env.get_wrapper_attr("set_rate")``).
     """
 
     metadata = {"render_modes": ["human", "rgb_array", "ansi"], "render_fps": 2}
@@ -80,6 +83,7 @@ class JointEnv(gym.Env):
         reward: str = "paper",
         reward_config: RewardConfig | None = None,
         render_mode: str | None = None,
+        observation: str = "spec",
     ) -> None:
         self.parallel = DroneChargerParallelEnv(
             deployment=deployment,
@@ -89,7 +93,9 @@ class JointEnv(gym.Env):
             reward=reward,
             reward_config=reward_config,
             render_mode=render_mode,
+            observation=observation,
         )
+        self.observation = self.parallel.observation
         self.render_mode = render_mode
         self.m = self.parallel.m
         self.n = self.parallel.n
@@ -103,9 +109,19 @@ class JointEnv(gym.Env):
     def sim(self) -> Any:
         return self.parallel.sim
 
+    @property
+    def rate(self) -> float:
+        """rho of the rate reward (utility per time unit)."""
+        return self.parallel.rate
+
+    def set_rate(self, rate: float) -> None:
+        """Set rho of ``reward="rate"`` (``DroneChargerParallelEnv.set_rate``)."""
+        self.parallel.set_rate(rate)
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict]:
+        seed = None if seed is None else check_seed(seed)  # before Gymnasium's, which refuses np.int64
         super().reset(seed=seed)
         obs, infos = self.parallel.reset(seed=seed, options=options)
         return obs[DRONE], self._info(infos)
@@ -149,7 +165,7 @@ def discrete_to_hybrid(actions: Any, m: int, times: Sequence[float]) -> tuple[np
     index = len(times) * a_dis + t; every index must be an integer in [0, 2m * len(times)).
     """
     n = 2 * m * len(times)
-    arr = np.asarray(actions)
+    arr = as_array(actions, "actions")
     if arr.ndim != 1:
         raise InvalidActionError(f"actions must be a (B,) array of indices, got shape {arr.shape}.")
     if not np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_:
@@ -167,6 +183,46 @@ def discrete_mask(mask: np.ndarray, num_times: int) -> np.ndarray:
     return np.repeat(mask, num_times, axis=-1)
 
 
+def check_times(times: Any, field: str = "times") -> tuple[float, ...]:
+    """The discrete adapters' time choices as floats: a non-empty sequence of finite numbers >= 0
+    (not bools, not a string), else a ``ConfigError`` naming ``field``."""
+    if isinstance(times, (str, bytes, dict)) or not isinstance(times, (Sequence, np.ndarray)):
+        raise ConfigError(f"{field} ({_short(times)}) must be a non-empty sequence of times, e.g. (4, 6, 8).")
+    out = []
+    for k, t in enumerate(times):
+        if isinstance(t, (bool, np.bool_)) or not isinstance(t, (int, float, np.integer, np.floating)):
+            raise ConfigError(f"{field}[{k}] ({_short(t)}) must be a number (not a bool).")
+        try:
+            value = float(t)
+        except OverflowError:
+            value = math.inf
+        if not (math.isfinite(value) and value >= 0.0):
+            raise ConfigError(f"{field}[{k}] ({_short(t)}) must be a finite time >= 0.")
+        out.append(value)
+    if not out:
+        raise ConfigError(f"{field} must be non-empty.")
+    return tuple(out)
+
+
+def as_float_array(actions: Any, what: str = "actions") -> np.ndarray:
+    """``actions`` as a float64 array: real numbers only (an int beyond the float range is not finite;
+    bools, complex numbers, strings and other objects are ``InvalidActionTypeError``)."""
+    arr = as_array(actions, what)
+    if arr.dtype.kind in "fiu":
+        return arr.astype(np.float64, copy=False)
+    if arr.dtype.kind == "O" and not any(
+        isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating))
+        for v in arr.reshape(-1).tolist()
+    ):
+        try:
+            return arr.astype(np.float64)
+        except OverflowError:
+            raise InvalidActionError(
+                f"{what} ({_short(actions)}) must be finite (beyond the float range)."
+            ) from None
+    raise InvalidActionTypeError(f"{what} ({_short(actions)}, dtype {arr.dtype}) must be real numbers.")
+
+
 def box_ranges(params: Any) -> tuple[tuple[float, float], tuple[float, float]]:
     """(observation time range, charging time range) of ``BoxJointActions`` for ``params``."""
     return (params.tau_min, max(params.tau_max_choices)), (0.0, params.max_charge_time)
@@ -180,7 +236,7 @@ def box_to_hybrid(
     u[0] (clipped) is evenly discretised into the 2m joint actions; u[1] (clipped) maps affinely
     onto ``obs_range`` when the chosen action observes (a_dis >= m), ``charge_range`` otherwise.
     """
-    arr = np.asarray(actions, dtype=np.float64)
+    arr = as_float_array(actions)
     if arr.ndim != 2 or arr.shape[1] != 2:
         raise InvalidActionError(f"actions must have shape (B, 2), got {arr.shape}.")
     finite = np.isfinite(arr).all(axis=1)
@@ -201,9 +257,7 @@ class DiscreteJointActions(gym.ActionWrapper):
 
     def __init__(self, env: gym.Env, times: Sequence[float] = C.DQN_TIMES) -> None:
         super().__init__(env)
-        self.times = tuple(float(t) for t in times)
-        if not self.times:
-            raise InvalidActionError("times must be non-empty.")
+        self.times = check_times(times)
         self.m = env.unwrapped.m
         self.action_space = spaces.Discrete(2 * self.m * len(self.times))
 
@@ -226,9 +280,11 @@ class DiscreteJointActions(gym.ActionWrapper):
         if isinstance(action, np.ndarray) and action.shape in ((), (1,)):
             action = action.reshape(()).item()
         if isinstance(action, (bool, np.bool_)) or not isinstance(action, (int, np.integer)):
-            raise InvalidActionError(f"action ({action!r}) must be an integer in [0, {self.action_space.n}).")
+            raise InvalidActionError(
+                f"action ({_short(action)}) must be an integer in [0, {self.action_space.n})."
+            )
         if not 0 <= int(action) < self.action_space.n:
-            raise InvalidActionError(f"action ({action}) must be in [0, {self.action_space.n}).")
+            raise InvalidActionError(f"action ({_short(action)}) must be in [0, {self.action_space.n}).")
         a_dis, t = discrete_to_hybrid(np.array([int(action)]), self.m, self.times)
         return int(a_dis[0]), t[0]
 
@@ -274,11 +330,11 @@ class BoxJointActions(gym.ActionWrapper):
         return name != "action_masks" and super().has_wrapper_attr(name)
 
     def action(self, action: Any) -> tuple[int, np.ndarray]:
-        arr = np.asarray(action, dtype=np.float64)
+        arr = as_float_array(action, "action")
         if arr.shape != (2,):
-            raise InvalidActionError(f"action ({action!r}) must have shape (2,), got {arr.shape}.")
+            raise InvalidActionError(f"action ({_short(action)}) must have shape (2,), got {arr.shape}.")
         if not np.isfinite(arr).all():
-            raise InvalidActionError(f"action ({action!r}) must be finite.")
+            raise InvalidActionError(f"action ({_short(action)}) must be finite.")
         a_dis, t = box_to_hybrid(arr[None], self.m, self.obs_range, self.charge_range)
         return int(a_dis[0]), t[0]
 

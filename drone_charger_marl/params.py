@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 import math
 import numbers
+import re
 from typing import Any
 
 import numpy as np
@@ -55,7 +56,7 @@ class PhysicalParams:
             )
         for k, t in enumerate(choices):
             _number(f"tau_max_choices[{k}]", t)
-        object.__setattr__(self, "tau_max_choices", tuple(float(t) for t in choices))
+        object.__setattr__(self, "tau_max_choices", tuple(_to_float(t) for t in choices))
         positive = (
             "area_size",
             "drone_speed",
@@ -69,6 +70,11 @@ class PhysicalParams:
             value = getattr(self, name)
             if not _finite(value) or value <= 0:
                 raise ConfigError(f"{name} ({_show(value)}) must be a finite number > 0.")
+        if not math.isfinite(self.capacity / self.gamma_c):  # the charger's Box bound would be inf
+            raise ConfigError(
+                f"capacity / gamma_c ({_show(self.capacity)} / {_show(self.gamma_c)}), the time to charge "
+                "a full battery, must be finite."
+            )
         for name in ("gamma_o", "cp_radius", "min_dist_factor"):
             value = getattr(self, name)
             if not _finite(value) or value < 0:
@@ -81,9 +87,12 @@ class PhysicalParams:
             not math.isfinite(t) or t < self.tau_min for t in self.tau_max_choices
         ):
             raise ConfigError(
-                f"tau_max_choices ({self.tau_max_choices!r}) must be a non-empty tuple of "
-                f"finite times >= tau_min ({self.tau_min})."
+                f"tau_max_choices ({_show(self.tau_max_choices)}) must be a non-empty tuple of "
+                f"finite times >= tau_min ({_show(self.tau_min)})."
             )
+        for f in dataclasses.fields(self):  # plain floats: np.float32 or Fraction would not go to JSON
+            if f.name != "tau_max_choices":
+                object.__setattr__(self, f.name, float(getattr(self, f.name)))
 
     @property
     def depot(self) -> tuple[float, float]:
@@ -102,9 +111,9 @@ class PhysicalParams:
     @classmethod
     def from_dict(cls, d: dict[str, Any]) -> PhysicalParams:
         if not isinstance(d, dict):
-            raise ConfigError(f"params ({d!r}) must be a dict of PhysicalParams fields.")
+            raise ConfigError(f"params ({_show(d)}) must be a dict of PhysicalParams fields.")
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(d) - known)
+        unknown = sorted(set(d) - known, key=repr)  # keys of mixed types (1, "a") do not sort
         if unknown:
             raise ConfigError(f"params has unknown fields {unknown}; allowed: {sorted(known)}.")
         kwargs = dict(d)
@@ -114,8 +123,9 @@ class PhysicalParams:
 
 
 def _show(value: Any, limit: int = 80) -> str:
+    """``repr`` on one line (a refusal is one line), cut to ``limit`` characters, never raising."""
     try:
-        text = repr(value)
+        text = re.sub(r"\s*\n\s*", " ", repr(value))
     except (ValueError, RecursionError):  # an int of over 4,300 digits
         return f"<{type(value).__name__}>"
     return text if len(text) <= limit else text[: limit - 3] + "..."
@@ -127,6 +137,14 @@ def _number(name: str, value: Any) -> None:
         raise ConfigError(
             f"{name} ({_show(value)}) must be a number (int or float, not bool), got {type(value).__name__}."
         )
+
+
+def _to_float(value: Any) -> float:
+    """``float(value)``; an int beyond the float range is inf (then refused as not finite)."""
+    try:
+        return float(value)
+    except OverflowError:
+        return math.inf
 
 
 def _finite(value: Any) -> bool:

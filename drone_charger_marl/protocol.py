@@ -4,6 +4,13 @@ named budgets that make two trainings comparable.
 It lives in the env package, below every learner and the leaderboard, so that a learner
 package (or a plugin) can describe its competitors with nothing but the env installed, and
 the referee can check submissions without importing any learner.
+
+Training record (SPEC v1.1 ``env`` and ``train_distribution``): a trained ``Policy`` may carry an
+attribute ``training_record``, a dict ``{"env": {option: value}, "train_distribution": "split" |
+"generator"}`` naming the env options (``options.ENV_OPTIONS``: ``reward``, ``observation``) it
+was trained with and where its training deployments came from; ``training_record(policy)`` reads
+it, ``{}`` and ``"split"`` when absent. The evaluation plays the policy on an env with its
+``observation`` option, and ``submission_fields`` writes the record into the submission.
 """
 
 from __future__ import annotations
@@ -15,8 +22,13 @@ import unicodedata
 from collections.abc import Callable, Iterable, Mapping
 from typing import Any
 
+from drone_charger_marl.constants import TRAIN_DISTRIBUTIONS as TRAIN_DISTRIBUTIONS
 from drone_charger_marl.episodes import Policy
 from drone_charger_marl.errors import CheckpointError, ConfigError, UnknownNameError
+from drone_charger_marl.options import ENV_DEFAULTS as ENV_DEFAULTS
+from drone_charger_marl.options import ENV_OPTIONS as ENV_OPTIONS
+from drone_charger_marl.options import env_options as env_options
+from drone_charger_marl.options import training_record as training_record
 
 KINDS = ("oracle", "heuristic", "learned")
 """oracle: reads the whole deployment (e.g. OPT); heuristic: hand-written rules that may
@@ -119,6 +131,12 @@ BUDGETS: dict[str, Budget] = {
         40_000,
         "40,000 env steps in all (pre-training collection included), 1/200 of the paper's; "
         "a HaDMC run takes minutes on one core (docs/hadmc.md, 'Budgets')",
+    ),
+    "1M": Budget(
+        "1M",
+        1_000_000,
+        "1,000,000 env steps, 1/8 of the paper's; off-policy learners collect from 16 envs at 1/8 of "
+        "the paper's update-to-data ratio, about an hour a HaDMC run on one core (docs/hadmc.md, 'Budgets')",
     ),
     "paper": Budget("paper", 8_000_000, "the paper's training length (8e6 env steps)"),
 }
@@ -269,3 +287,26 @@ class Competitor:
     def policy(self, scenario: str, checkpoint: str | None = None) -> Policy:
         """A fresh policy for ``scenario`` from ``checkpoint`` or the reference checkpoint."""
         return self.make_policy(scenario, self.resolve_checkpoint(scenario, checkpoint))
+
+
+def submission_fields(competitor: Competitor, records: Iterable[dict[str, Any]]) -> dict[str, Any]:
+    """The submission's top-level ``env`` and ``train_distribution`` (SPEC v1.1) from the
+    ``training_record`` of each scenario's policy.
+
+    A learned competitor always gets both (``{}`` and ``"split"`` for the defaults, so a declared
+    default differs from an old submission that says nothing); a heuristic or an oracle is not
+    trained: neither, unless a policy declares env options (then ``env`` alone). The records of
+    one submission must agree (it has one ``env``): different ones are a ``ConfigError``."""
+    distinct: list[dict[str, Any]] = []
+    for record in records:
+        if record not in distinct:
+            distinct.append(record)
+    if len(distinct) > 1:
+        raise ConfigError(
+            f"the policies of competitor {competitor.name!r} were trained differently ({distinct}); a "
+            "submission has one env and one train_distribution: evaluate them in separate submissions."
+        )
+    record = distinct[0] if distinct else {"env": {}, "train_distribution": "split"}
+    if competitor.is_learned:
+        return {"env": dict(record["env"]), "train_distribution": record["train_distribution"]}
+    return {"env": dict(record["env"])} if record["env"] else {}

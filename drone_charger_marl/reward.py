@@ -1,7 +1,14 @@
-"""The training reward (SPEC 5): the paper's four cases in one function, or sparse.
+"""The training reward (SPEC 5): the paper's four cases in one function, sparse, or rate.
 
 Kept apart from the dynamics so a test can check it against hand-computed values and so a
 user can read the whole signal in one place. The leaderboard never scores rewards.
+
+``"rate"`` is Dinkelbach's parametric form of the ratio objective u(E)/t(E): each stage pays
+the utility it gained minus ``rho`` times the time it took, so an episode that succeeds
+returns u(E) - rho t(E), which is >= 0 exactly when its objective is >= rho. ``rho`` is a
+public parameter of the env (``set_rate``) that a learner may update from its own results
+(``rho_{k+1}`` = the objective of its recent episodes); its rewards are in utility units
+(u(E) is in [0, 1]), ``rho`` in utility per time unit (the objective's unit, ~1e-3).
 """
 
 from __future__ import annotations
@@ -9,10 +16,28 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import numpy as np
+
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import ConfigError
 
-REWARD_KINDS = ("paper", "sparse")
+REWARD_KINDS = ("paper", "sparse", "rate")
+"""The env's ``reward=`` option; SPEC's default is ``"paper"``."""
+RATE_FAILURE = 1.0
+"""Default ``rate_failure``: a failed episode of the rate reward returns -1 in all, the most
+utility an episode can gain (sum of zeta = 1), so a failure costs as much as a whole task."""
+ARRIVAL_ENERGY_FLOOR = 1e-9
+"""Case B's e / e_k uses max(e_k, ARRIVAL_ENERGY_FLOOR * e): a drone that reaches the charging point
+with a subnormal energy (reachable by observing down to exactly 0, then charging 5e-324) would
+otherwise get an infinite reward, or NaN with no PoI observed yet. Above the floor it is SPEC 5's value."""
+
+
+def check_rate(rate: object, field: str = "rate", unit: str = "utility per time unit") -> float:
+    """``rate`` (rho) as a float; it must be a finite number >= 0."""
+    ok = not isinstance(rate, (bool, np.bool_)) and isinstance(rate, (int, float, np.floating, np.integer))
+    if not ok or not math.isfinite(float(rate)) or float(rate) < 0.0:
+        raise ConfigError(f"{field} ({rate!r}) must be a finite number >= 0 ({unit}).")
+    return float(rate)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -21,7 +46,9 @@ class RewardConfig:
 
     kind: str = "paper"
     """``"paper"``: the four cases of the paper, every stage. ``"sparse"``: 0 at every stage
-    but the last, which pays the objective u(E)/t(E) on success (0 on failure/truncation)."""
+    but the last, which pays the objective u(E)/t(E) on success (0 on failure/truncation).
+    ``"rate"``: utility gained minus rho x time taken, every stage; a failure pays minus what
+    the episode was paid so far and ``rate_failure`` (module docstring)."""
     xi1_numerator: float = C.XI1_NUMERATOR
     """xi1 = xi1_numerator / delta_t1 when the lookahead condition holds (the equations: 1;
     the paper's table writes "xi1 = 3")."""
@@ -31,10 +58,20 @@ class RewardConfig:
     """Case C penalty scale, <= 0."""
     xi4: float = C.XI4
     """Case D completion scale, >= 0."""
+    rate: float = 0.0
+    """Rate reward: the initial rho (utility per time unit, >= 0); ``set_rate`` changes it on a
+    live env. 0 is Dinkelbach's start: the first policies maximise utility alone."""
+    rate_failure: float = RATE_FAILURE
+    """Rate reward: a failed episode (depletion or Case C) returns ``-rate_failure`` in all, whatever
+    it was paid before (its failing stage pays minus that sum and this): neither an early nor a late
+    failure is preferred. A truncation is not a failure here, as in the other kinds (the stage pays
+    as usual; ``Simulator.failure_reward()`` says what a failure would pay)."""
 
     def __post_init__(self) -> None:
         if self.kind not in REWARD_KINDS:
-            raise ConfigError(f"reward kind ({self.kind!r}) must be one of {REWARD_KINDS}.")
+            raise ConfigError(f"reward ({self.kind!r}) must be one of {list(REWARD_KINDS)}.")
+        check_rate(self.rate)
+        check_rate(self.rate_failure, "rate_failure", "utility")
         for name in ("xi1_numerator", "xi2", "xi3", "xi4"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
@@ -76,6 +113,10 @@ def stage_reward(
     flight_to_next: float = 0.0,
     utility_sum_nu: float = 0.0,
     success: bool = False,
+    gain: float = 0.0,
+    elapsed: float = 0.0,
+    rate: float = 0.0,
+    paid: float = 0.0,
 ) -> float:
     """Reward of one executed stage.
 
@@ -89,7 +130,14 @@ def stage_reward(
     Case B: ``flight`` = t(x, c_k), ``energy_arrival`` = e_k, ``charge_time`` = applied
     tau~, ``charger_travel`` = t~(c_j, c_k), ``flight_to_next`` = t(c_k, p_{i+1}).
     Case C: ``utility_sum_nu`` = sum of nu_l over observed PoIs.
+    Rate reward: ``gain`` = utility gained this stage (zeta_i nu_i when observing, else 0),
+    ``elapsed`` = drone clock advance of the stage, ``rate`` = rho, ``paid`` = the episode's
+    rewards before this stage (what a failure takes back).
     """
+    if cfg.kind == "rate":
+        if case == "fail":
+            return -paid - cfg.rate_failure
+        return gain - rate * elapsed
     if cfg.kind == "sparse":
         return utility / clock if (success and clock > 0.0) else 0.0
     if case == "obs":
@@ -104,7 +152,8 @@ def stage_reward(
         if de2 >= cfg.xi2 * energy_start:
             return 0.0
         dt2 = max(1.0, max(flight, charger_travel)) + flight_to_next
-        return efficiency(done, utility, clock) * (capacity / energy_arrival) * (charge_time / dt2)
+        e_k = max(energy_arrival, ARRIVAL_ENERGY_FLOOR * capacity)
+        return efficiency(done, utility, clock) * (capacity / e_k) * (charge_time / dt2)
     if case == "fail":
         return cfg.xi3 * (n - utility_sum_nu)
     if case == "end":

@@ -37,7 +37,8 @@ from stable_baselines3.common.vec_env import VecEnv
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.joint import box_ranges, box_to_hybrid, discrete_mask, discrete_to_hybrid
+from drone_charger_marl.joint import box_ranges, box_to_hybrid, check_times, discrete_mask, discrete_to_hybrid
+from drone_charger_marl.spaces import as_array
 from drone_charger_marl.vector import JointVectorEnv
 
 ACTION_KINDS = ("discrete", "box")
@@ -66,9 +67,7 @@ class SB3JointVecEnv(VecEnv):
         self.m = self.venv.m
         self.render_mode = None
         if actions == "discrete":
-            self.times = tuple(float(t) for t in times)
-            if not self.times:
-                raise ConfigError("times must be non-empty.")
+            self.times = check_times(times)
             action_space: spaces.Space = spaces.Discrete(2 * self.m * len(self.times))
         else:
             self.times = ()
@@ -96,7 +95,7 @@ class SB3JointVecEnv(VecEnv):
 
     def _hybrid(self, actions: Any) -> tuple[np.ndarray, np.ndarray]:
         if self.kind == "discrete":
-            arr = np.asarray(actions)
+            arr = as_array(actions, "actions")
             return discrete_to_hybrid(arr.reshape(-1) if arr.ndim == 2 else arr, self.m, self.times)
         return box_to_hybrid(actions, self.m, self.obs_range, self.charge_range)
 

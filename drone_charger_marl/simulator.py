@@ -16,7 +16,7 @@ import numpy as np
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.deployment import Deployment
-from drone_charger_marl.reward import RewardConfig, stage_reward
+from drone_charger_marl.reward import RewardConfig, check_rate, stage_reward
 
 METRIC_KEYS = (
     "objective",
@@ -51,6 +51,14 @@ class StageResult:
     """"depletion" or "stranded" (Case C) when the task failed."""
 
 
+def travel_tables(d: Deployment) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """(nodes (N, 2), t(x, y) (N, N), t~(c_j, c_k) (m, m)) of ``d``: the one computation of the
+    travel times, so the reference and the batched simulator hold the same floats."""
+    nodes = np.concatenate([d.cp_xy, d.poi_xy], axis=0)
+    dist = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=-1)
+    return nodes, dist / d.params.drone_speed, dist[: d.m, : d.m] / d.params.charger_speed
+
+
 class Simulator:
     """The state of one episode and its stage transition."""
 
@@ -58,22 +66,27 @@ class Simulator:
         self.deployment = d = deployment
         self.reward_cfg = reward if reward is not None else RewardConfig()
         p = d.params
-        self.n, self.m = n, m = d.n, d.m
-        nodes = np.concatenate([d.cp_xy, d.poi_xy], axis=0)
-        dist = np.linalg.norm(nodes[:, None, :] - nodes[None, :, :], axis=-1)
+        self.n, self.m = n, _ = d.n, d.m
+        nodes, t_drone, t_charger = travel_tables(d)
         self.nodes_xy = nodes
-        self.t_drone: list[list[float]] = (dist / p.drone_speed).tolist()
+        self.t_drone: list[list[float]] = t_drone.tolist()
         """t(x, y) between any two nodes."""
-        self.t_charger: list[list[float]] = (dist[:m, :m] / p.charger_speed).tolist()
+        self.t_charger: list[list[float]] = t_charger.tolist()
         """t~(c_j, c_k) between charging points."""
-        self.t_drone_np = dist / p.drone_speed
+        self.t_drone_np = t_drone
         self.tau_min: list[float] = d.tau_min.tolist()
         self.tau_max: list[float] = d.tau_max.tolist()
         self.zeta: list[float] = d.zeta.tolist()
         self.capacity = p.capacity
         self.gamma_f, self.gamma_o, self.gamma_c = p.gamma_f, p.gamma_o, p.gamma_c
         self.max_stages = C.TRUNCATION_FACTOR * (n + 1)
+        self.rate = self.reward_cfg.rate
+        """rho of the rate reward (utility per time unit); ``set_rate`` changes it between stages."""
         self.reset()
+
+    def set_rate(self, rate: float) -> None:
+        """Set rho of the rate reward (a finite number >= 0); it applies from the next stage on."""
+        self.rate = check_rate(rate)
 
     # ----------------------------------------------------------------------------- state
     def reset(self) -> None:
@@ -86,6 +99,7 @@ class Simulator:
         self.stage = 0
         self.utility = 0.0
         self.sum_nu = 0.0
+        self.paid = 0.0  # rewards of the episode so far (what a rate-reward failure takes back)
         self.flight_time = self.observing_time = self.charging_time = self.waiting_time = 0.0
         self.charging_stops = 0
         self.success = self.failed = self.truncated = False
@@ -156,8 +170,9 @@ class Simulator:
             self.flight_time += fl
             self.observing_time += tau
             nu = 0.0 if tau < lo else min(tau / hi, 1.0)
+            gain = self.zeta[i] * nu
             self.sum_nu += nu
-            self.utility += self.zeta[i] * nu
+            self.utility += gain
             self.tau_assigned[i] = tau
             self.done = i + 1
             self.pos = target
@@ -177,6 +192,9 @@ class Simulator:
                 tau=tau,
                 lookahead_flight=td[target][ck],
                 tau_max_next=hi,
+                gain=gain,
+                elapsed=self.t_d - start,
+                rate=self.rate,
             )
             result = StageResult(reward, "obs", tau, 0.0, False, False)
         elif a == 1:  # all PoIs observed: fly home and finish
@@ -200,7 +218,10 @@ class Simulator:
                 energy_start=e_x,
                 capacity=self.capacity,
                 success=True,
+                elapsed=self.t_d - start,
+                rate=self.rate,
             )
+            self.paid += reward
             return StageResult(reward, "end", 0.0, 0.0, True, False)
         else:  # rendezvous at c_k
             fl = td[x][ck]
@@ -240,6 +261,8 @@ class Simulator:
                 charge_time=tau_c,
                 charger_travel=ct,
                 flight_to_next=td[ck][self.next_node()],
+                elapsed=self.t_d - start,
+                rate=self.rate,
             )
             result = StageResult(reward, "chg", 0.0, tau_c, False, False)
         # Case C: neither the next target nor any charging point is reachable.
@@ -248,6 +271,7 @@ class Simulator:
         if self.stage >= self.max_stages:
             self.truncated = True
             result.truncated = True
+        self.paid += result.reward
         return result
 
     def _fail(self, why: str, tau: float, charge_time: float) -> StageResult:
@@ -256,7 +280,8 @@ class Simulator:
         return StageResult(self.failure_reward(), "fail", tau, charge_time, True, False, why)
 
     def failure_reward(self) -> float:
-        """The reward a failure would get now (SPEC 5, Case C; 0 with the sparse reward).
+        """The reward a failure would get now (SPEC 5, Case C; 0 with the sparse reward; minus the
+        episode's rewards so far and ``rate_failure`` with the rate reward).
 
         Learners that store a truncation as a failure read it here.
         """
@@ -270,6 +295,7 @@ class Simulator:
             energy_start=self.energy,
             capacity=self.capacity,
             utility_sum_nu=self.sum_nu,
+            paid=self.paid,
         )
 
     # ----------------------------------------------------------------------------- metrics

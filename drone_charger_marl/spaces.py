@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 from typing import Any
 
 import numpy as np
@@ -92,12 +93,24 @@ def parse_hybrid(action: Any, k: int, agent: str) -> tuple[int, float]:
 
 
 def _short(value: Any, limit: int = 80) -> str:
-    """``repr`` cut to ``limit`` characters, never raising (an int of 5,000 digits has no repr)."""
+    """``repr`` on one line, cut to ``limit`` characters, never raising (an int of 5,000 digits has
+    no repr; a 2-D array's repr has newlines, and a refusal is one line)."""
     try:
-        text = repr(value)
+        text = re.sub(r"\s*\n\s*", " ", repr(value))
     except (ValueError, RecursionError):
         return f"<{type(value).__name__}>"
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def as_array(value: Any, what: str) -> np.ndarray:
+    """``np.asarray(value)``; a ragged or unconvertible value (``[1, [2]]``) is an
+    ``InvalidActionError`` naming ``what`` (numpy would raise its own ``ValueError``)."""
+    try:
+        return np.asarray(value)
+    except (ValueError, TypeError, OverflowError, RecursionError):
+        raise InvalidActionError(
+            f"{what} ({_short(value)}) must be a rectangular array of numbers."
+        ) from None
 
 
 def _continuous(cont: Any, agent: str) -> float:
@@ -108,7 +121,7 @@ def _continuous(cont: Any, agent: str) -> float:
     elif isinstance(cont, (int, float, np.integer, np.floating)):
         value = float(cont)
     elif isinstance(cont, (np.ndarray, list, tuple)):
-        arr = np.asarray(cont)
+        arr = as_array(cont, f"continuous action of {agent}")
         if arr.shape not in ((), (1,)):
             raise InvalidActionError(
                 f"continuous action of {agent} ({_short(cont)}) must have shape (1,), got {arr.shape}."

@@ -4,6 +4,11 @@ Seeds: deployment k of (scenario s, split p) uses
 ``seed = 100_000 * (1 + SCENARIOS.index(s)) + 10_000 * SPLITS.index(p) + k``;
 its id is ``f"{s}/{p}/{k:03d}"``. The shipped files are the standard; ``build_split``
 regenerates them exactly (``python -m drone_charger_marl.standard_set --check``).
+
+Generator deployments (the ``"generator"`` training distribution): deployment j of scenario s
+uses ``seed = GENERATOR_SEED_BASE + GENERATOR_SEED_STRIDE * SCENARIOS.index(s) + j`` (j below
+the stride), id ``f"{s}/generator/{j:07d}"``. Every standard seed is below 1,000,000 (at most
+810,049) and every generator seed is at least 50,000,000, so the two sets share no seed.
 """
 
 from __future__ import annotations
@@ -18,10 +23,15 @@ from typing import Any
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.deployment import Deployment
-from drone_charger_marl.errors import DeploymentError, UnknownNameError
+from drone_charger_marl.errors import ConfigError, DeploymentError, UnknownNameError
 from drone_charger_marl.generation import generate_deployment
 
 DATA_PACKAGE = "drone_charger_marl.data"
+TRAIN_DISTRIBUTIONS = C.TRAIN_DISTRIBUTIONS
+GENERATOR_SEED_BASE = 50_000_000
+"""The first generator seed; above every standard seed (``deployment_seed`` stays below 10**6)."""
+GENERATOR_SEED_STRIDE = 10_000_000
+"""Generator seeds per scenario: scenario s has [BASE + STRIDE * index(s), BASE + STRIDE * (index(s) + 1))."""
 
 
 def check_scenario(scenario: str) -> str:
@@ -45,6 +55,44 @@ def deployment_seed(scenario: str, split: str, index: int) -> int:
 
 def deployment_id(scenario: str, split: str, index: int) -> str:
     return f"{scenario}/{split}/{index:03d}"
+
+
+def generator_seed(scenario: str, index: int) -> int:
+    """The seed of generator deployment ``index`` of ``scenario`` (module docstring)."""
+    check_scenario(scenario)
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < GENERATOR_SEED_STRIDE:
+        raise ConfigError(f"index ({index!r}) must be an integer in [0, {GENERATOR_SEED_STRIDE}).")
+    return GENERATOR_SEED_BASE + GENERATOR_SEED_STRIDE * C.SCENARIOS.index(scenario) + index
+
+
+@functools.lru_cache(maxsize=4)
+def _generated(scenario: str, count: int, start: int) -> tuple[Deployment, ...]:
+    kind, n, m = C.SCENARIO_SIZES[scenario]
+    return tuple(
+        generate_deployment(
+            kind,
+            n,
+            m,
+            generator_seed(scenario, j),
+            deployment_id=f"{scenario}/generator/{j:07d}",
+            scenario=scenario,
+        )
+        for j in range(start, start + count)
+    )
+
+
+def generator_deployments(scenario: str, count: int, start: int = 0) -> list[Deployment]:
+    """``count`` fresh deployments of ``scenario``'s own generator (SPEC 2), indices ``start`` on:
+    seeds disjoint from the standard set's, the same list on every call (a few ms each to draw)."""
+    check_scenario(scenario)
+    for name, value in (("count", count), ("start", start)):
+        if isinstance(value, bool) or not isinstance(value, int) or value < (1 if name == "count" else 0):
+            raise ConfigError(f"{name} ({value!r}) must be an integer >= {1 if name == 'count' else 0}.")
+    if start + count > GENERATOR_SEED_STRIDE:
+        raise ConfigError(
+            f"start + count ({start + count}) must be at most {GENERATOR_SEED_STRIDE} (seeds per scenario)."
+        )
+    return list(_generated(scenario, count, start))
 
 
 def build_split(scenario: str, split: str) -> list[Deployment]:

@@ -46,14 +46,25 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from drone_charger_marl import constants as C
-from drone_charger_marl.deployment import Deployment
-from drone_charger_marl.env import AGENTS, CHARGER, DRONE, resolve_deployments
+from drone_charger_marl.deployment import Deployment, check_feasible
+from drone_charger_marl.env import AGENTS, CHARGER, DRONE, check_seed, resolve_deployments, resolve_reward
 from drone_charger_marl.errors import ConfigError, InvalidActionError, InvalidActionTypeError
-from drone_charger_marl.joint import box_ranges, box_to_hybrid, discrete_mask, discrete_to_hybrid
-from drone_charger_marl.observation import CHARGER_SIZE, CP_SIZE, DRONE_SIZE, POI_SIZE, observation_space
-from drone_charger_marl.reward import RewardConfig
-from drone_charger_marl.simulator import Simulator
-from drone_charger_marl.spaces import charger_action_space, drone_action_space, hybrid_space
+from drone_charger_marl.joint import box_ranges, box_to_hybrid, check_times, discrete_mask, discrete_to_hybrid
+from drone_charger_marl.observation import (
+    CHARGER_SIZE,
+    CP_SIZE,
+    DRONE_SIZE,
+    POI_SIZE,
+    RELATIVE_CP_SIZE,
+    RELATIVE_SIZE,
+    check_observation,
+    observation_size,
+    observation_space,
+    spec_size,
+)
+from drone_charger_marl.reward import ARRIVAL_ENERGY_FLOOR, RewardConfig, check_rate
+from drone_charger_marl.simulator import travel_tables
+from drone_charger_marl.spaces import _short, as_array, charger_action_space, drone_action_space, hybrid_space
 from drone_charger_marl.standard_set import get_deployment
 
 CASE_OBS, CASE_CHG, CASE_END, CASE_FAIL = 0, 1, 2, 3
@@ -63,11 +74,17 @@ FAILURE_NONE, FAILURE_DEPLETION, FAILURE_STRANDED = 0, 1, 2
 FAILURE_NAMES = np.array([None, "depletion", "stranded"], dtype=object)
 """``metrics["failure"]`` values by failure code."""
 DEFAULT_DRAW_BLOCK = 64
+MAX_NUM_ENVS = 2**20
+"""The most environments one vector env holds (its state arrays are allocated up front)."""
 
 
 def _check_num_envs(num_envs: Any) -> int:
-    if isinstance(num_envs, (bool, np.bool_)) or not isinstance(num_envs, (int, np.integer)) or num_envs < 1:
-        raise ConfigError(f"num_envs ({num_envs!r}) must be a positive integer.")
+    if (
+        isinstance(num_envs, (bool, np.bool_))
+        or not isinstance(num_envs, (int, np.integer))
+        or not 1 <= num_envs <= MAX_NUM_ENVS
+    ):
+        raise ConfigError(f"num_envs ({_short(num_envs)}) must be an integer in [1, {MAX_NUM_ENVS}].")
     return int(num_envs)
 
 
@@ -155,29 +172,38 @@ class BatchedSimulator:
     """
 
     def __init__(
-        self, deployments: Sequence[Deployment], num_envs: int, reward: RewardConfig | None = None
+        self,
+        deployments: Sequence[Deployment],
+        num_envs: int,
+        reward: RewardConfig | None = None,
+        observation: str = "spec",
     ) -> None:
         self.deployments = list(deployments)
         self.num_envs = b = _check_num_envs(num_envs)
         self.reward_cfg = reward if reward is not None else RewardConfig()
+        self.rate = self.reward_cfg.rate
+        """rho of the rate reward (utility per time unit), shared by every env."""
+        self.observation = check_observation(observation)
         first = self.deployments[0]
         self.n, self.m = n, m = first.n, first.m
         self.num_nodes = n + m
         self.max_stages = C.TRUNCATION_FACTOR * (n + 1)
-        self.obs_size = DRONE_SIZE + CHARGER_SIZE + POI_SIZE * n + CP_SIZE * m
+        self.obs_size = observation_size(n, m, self.observation)
+        self.rel0 = spec_size(n, m) if self.observation == "relative" else None
+        """Where the ``"relative"`` block starts (None in the ``"spec"`` mode)."""
         self.poi0 = DRONE_SIZE + CHARGER_SIZE
         self.cp0 = self.poi0 + POI_SIZE * n
-        # The reference simulator and encoder build the tables, so they are the same floats.
-        sims = [Simulator(d, self.reward_cfg) for d in self.deployments]
-        self.t_drone = np.stack([s.t_drone_np for s in sims]).reshape(-1)
+        # ``simulator.travel_tables`` builds the reference simulator's tables too: the same floats.
+        tables = [travel_tables(d) for d in self.deployments]
+        self.t_drone = np.stack([t[1] for t in tables]).reshape(-1)
         """(D * N * N,) t(x, y) at [d * N * N + x * N + y]."""
-        self.t_drone_cp = np.stack([s.t_drone_np[:, :m] for s in sims]).reshape(-1, m)
+        self.t_drone_cp = np.stack([t[1][:, :m] for t in tables]).reshape(-1, m)
         """(D * N, m) t(x, c_k) at row d * N + x."""
-        self.t_charger = np.stack([np.array(s.t_charger) for s in sims]).reshape(-1)
+        self.t_charger = np.stack([t[2] for t in tables]).reshape(-1)
         """(D * m * m,) t~(c_j, c_k) at [d * m * m + j * m + k]."""
-        self.tau_min = np.array([s.tau_min for s in sims]).reshape(-1)
-        self.tau_max = np.array([s.tau_max for s in sims]).reshape(-1)
-        self.zeta = np.array([s.zeta for s in sims]).reshape(-1)
+        self.tau_min = np.stack([d.tau_min for d in self.deployments]).reshape(-1)
+        self.tau_max = np.stack([d.tau_max for d in self.deployments]).reshape(-1)
+        self.zeta = np.stack([d.zeta for d in self.deployments]).reshape(-1)
         params = [d.params for d in self.deployments]
         self._dep_capacity = np.array([p.capacity for p in params])
         self._dep_gamma_f = np.array([p.gamma_f for p in params])
@@ -186,7 +212,8 @@ class BatchedSimulator:
         self._dep_tau_scale = np.array([max(p.tau_max_choices) for p in params])
         self._dep_charge_scale = np.array([p.max_charge_time for p in params])
         areas = np.array([p.area_size for p in params])
-        xy = np.stack([s.nodes_xy for s in sims]) / areas[:, None, None]
+        xy = np.stack([t[0] for t in tables]) / areas[:, None, None]
+        del tables
         self.node_x = xy[:, :, 0].reshape(-1)
         self.node_y = xy[:, :, 1].reshape(-1)
         self.time_scale = C.TIME_SCALE_PER_POI * (n + 1)
@@ -208,6 +235,7 @@ class BatchedSimulator:
         self.observing_time = np.zeros(b)
         self.charging_time = np.zeros(b)
         self.waiting_time = np.zeros(b)
+        self.paid = np.zeros(b)
         self.success = np.zeros(b, dtype=bool)
         self.failed = np.zeros(b, dtype=bool)
         self.truncated = np.zeros(b, dtype=bool)
@@ -230,9 +258,11 @@ class BatchedSimulator:
         "dep", "done", "pos", "cp", "stage", "charging_stops", "energy", "t_d", "t_c", "utility",
         "sum_nu", "flight_time", "observing_time", "charging_time", "waiting_time", "success",
         "failed", "truncated", "failure", "tau_assigned", "cp_charge", "capacity", "gamma_f",
-        "gamma_o", "gamma_c", "tau_scale", "charge_scale", "obs", "reach", "can_observe",
+        "gamma_o", "gamma_c", "tau_scale", "charge_scale", "obs", "reach", "can_observe", "paid",
     )  # fmt: skip
     """The per-env arrays (first axis B) that are the whole state of the B episodes."""
+    OPTIONAL_STATE = ("paid",)
+    """Fields added after the first checkpoints: a state without one loads it as zeros."""
 
     def state_dict(self, env_ids: np.ndarray) -> dict[str, np.ndarray]:
         """Copies of the state arrays' rows ``env_ids`` (``STATE_FIELDS``)."""
@@ -242,12 +272,19 @@ class BatchedSimulator:
         """Put ``state_dict``'s rows (B of them, same shapes and dtypes) back."""
         for name in self.STATE_FIELDS:
             current = getattr(self, name)
+            if name in self.OPTIONAL_STATE and name not in state:
+                setattr(self, name, np.zeros_like(current))
+                continue
             value = np.asarray(state[name])
             if value.shape != current.shape or value.dtype != current.dtype:
                 raise ConfigError(
                     f"env state {name!r} is {value.dtype}{value.shape}; this env needs {current.dtype}{current.shape}."
                 )
             setattr(self, name, value.copy())
+
+    def set_rate(self, rate: float) -> None:
+        """Set rho of the rate reward for every env (a finite number >= 0), from the next stage on."""
+        self.rate = check_rate(rate)
 
     def _static_observations(self) -> np.ndarray:
         """(D, obs_size) float32: what ``ObservationEncoder.base`` holds per deployment."""
@@ -263,7 +300,7 @@ class BatchedSimulator:
             pois[:, :2] = d.poi_xy / p.area_size
             pois[:, 2] = d.tau_min / tau_scale
             pois[:, 3] = d.tau_max / tau_scale
-            row[self.cp0 :].reshape(m, CP_SIZE)[:, :2] = d.cp_xy / p.area_size
+            row[self.cp0 : self.cp0 + CP_SIZE * m].reshape(m, CP_SIZE)[:, :2] = d.cp_xy / p.area_size
         return base
 
     # ----------------------------------------------------------------------------- reset
@@ -283,6 +320,7 @@ class BatchedSimulator:
             "observing_time",
             "charging_time",
             "waiting_time",
+            "paid",
         ):
             getattr(self, name)[env_ids] = 0.0
         for name in ("success", "failed", "truncated"):
@@ -309,7 +347,8 @@ class BatchedSimulator:
         self.reach = self.gamma_f[:, None] * self.t_drone_cp[node + pos] <= limit[:, None]
         pending = done < n
         nxt = np.where(pending, m + done, 0)
-        need = self.gamma_f * self.t_drone[node * nn + pos * nn + nxt]
+        flight = self.t_drone[node * nn + pos * nn + nxt]
+        need = self.gamma_f * flight
         tau_lo = self.tau_min[dep * n + np.minimum(done, n - 1)]
         need = np.where(pending, need + self.gamma_o * tau_lo, need)
         self.can_observe = need <= limit
@@ -327,6 +366,18 @@ class BatchedSimulator:
         obs[:, DRONE_SIZE + 2] = self.t_c / ts
         lead = self.t_c - self.t_d
         obs[:, DRONE_SIZE + 3] = np.where(lead > 0.0, lead, 0.0) / ts
+        if self.rel0 is not None:  # observation.ObservationEncoder._relative, in arrays
+            r, cap = self.rel0, self.capacity
+            air = cap / self.gamma_f
+            obs[:, r] = flight / air
+            obs[:, r + 1] = (self.energy - need) / cap
+            obs[:, r + 2] = (self.max_stages - self.stage) / self.max_stages
+            to_cp = self.t_drone_cp[node + pos]
+            first = r + RELATIVE_SIZE
+            step = RELATIVE_CP_SIZE
+            obs[:, first::step] = to_cp / air[:, None]
+            obs[:, first + 1 :: step] = (self.energy[:, None] - self.gamma_f[:, None] * to_cp) / cap[:, None]
+            obs[:, first + 2 :: step] = self.t_charger.reshape(-1, m)[dep * m + self.cp] / air[:, None]
 
     def drone_mask(self) -> np.ndarray:
         """(B, 2) int8 [charge allowed, observe allowed]."""
@@ -421,7 +472,12 @@ class BatchedSimulator:
         # ---- rewards (reward.stage_reward, case by case)
         with np.errstate(divide="ignore", invalid="ignore"):
             clock, util = self.t_d, self.utility
-            if cfg.kind == "sparse":
+            if cfg.kind == "rate":  # gain - rho x elapsed; a failure takes back what was paid
+                rho, elapsed = self.rate, self.t_d - start
+                r_obs = self.zeta[poi] * nu - rho * elapsed
+                r_chg = r_end = 0.0 - rho * elapsed
+                r_fail = -self.paid - cfg.rate_failure
+            elif cfg.kind == "sparse":
                 r_obs = r_chg = np.zeros(self.num_envs)
                 r_end = np.where(clock > 0.0, util / clock, 0.0)
                 r_fail = np.zeros(self.num_envs)
@@ -435,7 +491,8 @@ class BatchedSimulator:
                 r_obs = eff * (ratio + xi1)
                 nxt = np.where(self.done < n, m + self.done, 0)
                 dt2 = np.maximum(1.0, np.maximum(fl, ct)) + self.t_drone[row + ck * nn + nxt]
-                r_chg = np.where(gf * fl >= cfg.xi2 * e_x, 0.0, eff * (cap / e_k) * (tc_cl / dt2))
+                floored = np.maximum(e_k, ARRIVAL_ENERGY_FLOOR * cap)
+                r_chg = np.where(gf * fl >= cfg.xi2 * e_x, 0.0, eff * (cap / floored) * (tc_cl / dt2))
                 r_end = np.where(clock > 0.0, cfg.xi4 * util / clock, 0.0)
                 r_fail = cfg.xi3 * (n - self.sum_nu)
         if reset_ids is not None and reset_deps is not None:
@@ -452,6 +509,7 @@ class BatchedSimulator:
         truncated = active & ~terminated & (self.stage >= self.max_stages)
         self.truncated = self.truncated | truncated
         reward = np.where(failed, r_fail, np.where(obs_ok, r_obs, np.where(end_ok, r_end, r_chg)))
+        self.paid = np.where(active & ~failed, self.paid + reward, self.paid)
         case = np.where(failed, CASE_FAIL, np.where(observe, CASE_OBS, np.where(finish, CASE_END, CASE_CHG)))
         return {
             "reward": reward,
@@ -510,15 +568,27 @@ class _AutoresetBatch:
         deployments: Sequence[Deployment] | None,
         reward: str,
         reward_config: RewardConfig | None,
+        observation: str = "spec",
     ) -> None:
         self.num_envs = _check_num_envs(num_envs)
+        check_observation(observation)
         self.deployments = resolve_deployments(deployment, scenario, split, deployments)
-        self.reward_config = reward_config if reward_config is not None else RewardConfig(kind=reward)
-        self.sim = BatchedSimulator(self.deployments, self.num_envs, self.reward_config)
+        for k, d in enumerate(self.deployments):  # as the single env: an infeasible one is refused
+            check_feasible(d, "deployment" if deployment is not None else f"deployments[{k}]")
+        self.reward_config = resolve_reward(reward, reward_config)
+        self.sim = BatchedSimulator(self.deployments, self.num_envs, self.reward_config, observation)
         self.sampler = DeploymentSampler(self.num_envs, len(self.deployments))
         self.autoreset = np.zeros(self.num_envs, dtype=bool)
         self.started = False
         self._index = {d.id: k for k, d in enumerate(self.deployments)}
+
+    def set_rate(self, rate: float) -> None:
+        """rho of ``reward="rate"`` for every env (``DroneChargerParallelEnv.set_rate``)."""
+        if self.reward_config.kind != "rate":
+            raise ConfigError(
+                f"set_rate needs reward='rate'; this env's reward is {self.reward_config.kind!r}."
+            )
+        self.sim.set_rate(rate)
 
     def _chosen(self, chosen: Any) -> int:
         """Index of ``options["deployment"]`` among this env's deployments (tables are fixed)."""
@@ -526,7 +596,7 @@ class _AutoresetBatch:
         sim = self.sim
         if not isinstance(d, Deployment) or (d.n, d.m) != (sim.n, sim.m):
             raise ConfigError(
-                f"options['deployment'] ({chosen!r}) must be a Deployment (or standard id) with "
+                f"options['deployment'] ({_short(chosen)}) must be a Deployment (or standard id) with "
                 f"n={sim.n}, m={sim.m}."
             )
         k = self._index.get(d.id)
@@ -543,20 +613,25 @@ class _AutoresetBatch:
         if seed is None:
             seeds: list[int | None] = [None] * b
         elif isinstance(seed, (int, np.integer)) and not isinstance(seed, (bool, np.bool_)):
-            seeds = [int(seed) + k for k in range(b)]
+            # env i is the single env seeded seed + i, which takes seeds in [0, 2**32) only
+            seeds = [check_seed(seed)] + [check_seed(int(seed) + k, f"seed + {k}") for k in range(1, b)]
         elif isinstance(seed, (list, tuple)):
             if len(seed) != b:
                 raise ConfigError(f"seed list length ({len(seed)}) must equal num_envs ({b}).")
-            seeds = list(seed)
+            seeds = [None if s is None else check_seed(s, f"seed[{k}]") for k, s in enumerate(seed)]
         else:
-            raise ConfigError(f"seed ({seed!r}) must be None, an int or a list of num_envs ints/None.")
+            raise ConfigError(f"seed ({_short(seed)}) must be None, an int or a list of num_envs ints/None.")
+        if options is not None and not isinstance(options, dict):
+            raise ConfigError(f"options ({_short(options)}) must be a dict or None.")
         options = dict(options or {})
         mask = options.pop("reset_mask", None)
         if mask is None:
             env_ids = np.arange(b)
         else:
             if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_ or mask.shape != (b,):
-                raise ConfigError(f"options['reset_mask'] ({mask!r}) must be a bool array of shape ({b},).")
+                raise ConfigError(
+                    f"options['reset_mask'] ({_short(mask)}) must be a bool array of shape ({b},)."
+                )
             if not mask.any():
                 raise ConfigError("options['reset_mask'] must select at least one env.")
             env_ids = np.flatnonzero(mask)
@@ -576,7 +651,7 @@ class _AutoresetBatch:
         ids = np.arange(self.num_envs) if env_ids is None else np.asarray(env_ids, dtype=np.int64)
         if ids.ndim != 1 or ids.size == 0 or ((ids < 0) | (ids >= self.num_envs)).any():
             raise ConfigError(
-                f"env_ids ({env_ids!r}) must be a non-empty list of env indices in [0, {self.num_envs})."
+                f"env_ids ({_short(env_ids)}) must be a non-empty list of env indices in [0, {self.num_envs})."
             )
         if not self.started:
             raise ConfigError("state_dict() called before reset(): there is no state yet.")
@@ -617,25 +692,25 @@ class _AutoresetBatch:
 
 
 def _discrete_part(values: Any, k: int, num_envs: int, active: np.ndarray, what: str) -> np.ndarray:
-    arr = np.asarray(values)
+    arr = as_array(values, what)
     if arr.shape not in ((num_envs,), (num_envs, 1)):
         raise InvalidActionError(f"{what} must have shape ({num_envs},), got {arr.shape}.")
     if not np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_:
         raise InvalidActionTypeError(f"{what} (dtype {arr.dtype}) must be integers in [0, {k}).")
-    arr = arr.reshape(num_envs).astype(np.int64, copy=False)
-    bad = active & ((arr < 0) | (arr >= k))
+    arr = arr.reshape(num_envs)
+    bad = active & ((arr < 0) | (arr >= k))  # before the cast: a uint64 2**63 would wrap negative
     if bad.any():
         e = int(np.flatnonzero(bad)[0])
         raise InvalidActionError(f"{what} of env {e} ({int(arr[e])}) must be in [0, {k}).")
-    return np.where(active, arr, 0)
+    return np.where(active, arr.astype(np.int64, copy=False), 0)
 
 
 def _continuous_part(values: Any, num_envs: int, active: np.ndarray, what: str) -> np.ndarray:
-    arr = np.asarray(values)
+    arr = as_array(values, what)
     if arr.shape not in ((num_envs,), (num_envs, 1)):
         raise InvalidActionError(f"{what} must have shape ({num_envs}, 1) or ({num_envs},), got {arr.shape}.")
-    if not np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_:
-        raise InvalidActionTypeError(f"{what} (dtype {arr.dtype}) must be numeric.")
+    if arr.dtype.kind not in "fiu":  # not bool, complex, str or object
+        raise InvalidActionTypeError(f"{what} (dtype {arr.dtype}) must be real numbers.")
     arr = arr.reshape(num_envs).astype(np.float64, copy=False)
     bad = active & ~np.isfinite(arr)
     if bad.any():
@@ -663,10 +738,12 @@ class JointVectorEnv(VectorEnv):
     Discrete parts out of range, non-integer dtypes and non-finite times raise.
 
     ## Observation Space
-    ``Box(0, high, (B, 10 + 6 + 5n + 3m), float32)``, rows as ``JointEnv``'s.
+    ``Box(0, high, (B, 10 + 6 + 5n + 3m), float32)``, rows as ``JointEnv``'s
+    (``observation="relative"``: ``3 + 3m`` more columns, as the single env's).
 
     ## Rewards
-    As the single env (``reward="paper"`` or ``"sparse"``, ``reward_config``).
+    As the single env (``reward="paper"``, ``"sparse"`` or ``"rate"``, ``reward_config``).
+    ``set_rate(rho)`` sets rho of the rate reward for every env at once (``rate`` reads it).
 
     ## Starting State
     Both vehicles at the depot; env ``i``'s deployment drawn from its own RNG (seeded
@@ -680,7 +757,7 @@ class JointVectorEnv(VectorEnv):
 
     ## Arguments
     ``num_envs``; ``deployment`` | ``scenario`` + ``split`` | ``deployments``; ``reward``;
-    ``reward_config``. ``render_mode`` must be None (use the single env to render).
+    ``reward_config``; ``observation``. ``render_mode`` must be None (use the single env to render).
 
     ## Version History
     * v1: first version (SPEC v1).
@@ -698,19 +775,21 @@ class JointVectorEnv(VectorEnv):
         reward: str = "paper",
         reward_config: RewardConfig | None = None,
         render_mode: str | None = None,
+        observation: str = "spec",
     ) -> None:
         if render_mode is not None:
-            raise ConfigError(f"render_mode ({render_mode!r}) must be None for the vector env.")
+            raise ConfigError(f"render_mode ({_short(render_mode)}) must be None for the vector env.")
         self.render_mode = None
         self._batch = _AutoresetBatch(
-            num_envs, deployment, scenario, split, deployments, reward, reward_config
+            num_envs, deployment, scenario, split, deployments, reward, reward_config, observation
         )
         self.num_envs = self._batch.num_envs
         sim = self._batch.sim
         self.n, self.m = sim.n, sim.m
+        self.observation = sim.observation
         params = self._batch.deployments[0].params
         self.time_high = max(max(params.tau_max_choices), params.max_charge_time)
-        self.single_observation_space = observation_space(self.n, self.m)
+        self.single_observation_space = observation_space(self.n, self.m, self.observation)
         self.single_action_space = hybrid_space(2 * self.m, 0.0, self.time_high)
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
@@ -729,6 +808,16 @@ class JointVectorEnv(VectorEnv):
     def sampler(self) -> DeploymentSampler:
         """The per-env deployment draws (``state_dict()`` / ``load_state_dict()`` for checkpoints)."""
         return self._batch.sampler
+
+    @property
+    def rate(self) -> float:
+        """rho of the rate reward (utility per time unit), shared by every env."""
+        return self.sim.rate
+
+    def set_rate(self, rate: float) -> None:
+        """Set rho of ``reward="rate"`` for every env, from the next step on (a learner's Dinkelbach
+        update, e.g. the mean objective of its recent episodes)."""
+        self._batch.set_rate(rate)
 
     def state_dict(self, env_ids: Sequence[int] | None = None) -> dict[str, Any]:
         """The whole state of the envs (all, or ``env_ids`` in that order), episodes in progress
@@ -832,6 +921,14 @@ class _JointVectorAdapter(VectorEnv):
         """The batched state (read it; do not write it)."""
         return self.joint.sim
 
+    @property
+    def rate(self) -> float:
+        return self.joint.rate
+
+    def set_rate(self, rate: float) -> None:
+        """``JointVectorEnv.set_rate``."""
+        self.joint.set_rate(rate)
+
     def reset(
         self, *, seed: int | Sequence[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
@@ -868,14 +965,12 @@ class JointDiscreteVectorEnv(_JointVectorAdapter):
 
     def __init__(self, num_envs: int = 1, times: Sequence[float] = C.DQN_TIMES, **env_kwargs: Any) -> None:
         super().__init__(num_envs, **env_kwargs)
-        self.times = tuple(float(t) for t in times)
-        if not self.times:
-            raise InvalidActionError("times must be non-empty.")
+        self.times = check_times(times)
         self._set_action_space(spaces.Discrete(2 * self.m * len(self.times)))
 
     def _to_joint(self, actions: Any, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         b, k = self.num_envs, 2 * self.m * len(self.times)
-        arr = np.asarray(actions)
+        arr = as_array(actions, "actions")
         if arr.shape not in ((b,), (b, 1)):
             raise InvalidActionError(f"actions must have shape ({b},), got {arr.shape}.")
         if not np.issubdtype(arr.dtype, np.integer) or arr.dtype == np.bool_:
@@ -910,11 +1005,11 @@ class JointBoxVectorEnv(_JointVectorAdapter):
 
     def _to_joint(self, actions: Any, active: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         b = self.num_envs
-        arr = np.asarray(actions)
+        arr = as_array(actions, "actions")
         if arr.shape != (b, 2):
             raise InvalidActionError(f"actions must have shape ({b}, 2), got {arr.shape}.")
-        if not np.issubdtype(arr.dtype, np.number) or arr.dtype == np.bool_:
-            raise InvalidActionTypeError(f"actions (dtype {arr.dtype}) must be numeric.")
+        if arr.dtype.kind not in "fiu":  # not bool, complex, str or object
+            raise InvalidActionTypeError(f"actions (dtype {arr.dtype}) must be real numbers.")
         arr = np.where(active[:, None], arr.astype(np.float64, copy=False), 0.0)
         return box_to_hybrid(arr, self.m, self.obs_range, self.charge_range)
 
@@ -944,16 +1039,18 @@ class ParallelVectorEnv:
         deployments: Sequence[Deployment] | None = None,
         reward: str = "paper",
         reward_config: RewardConfig | None = None,
+        observation: str = "spec",
     ) -> None:
         self._batch = _AutoresetBatch(
-            num_envs, deployment, scenario, split, deployments, reward, reward_config
+            num_envs, deployment, scenario, split, deployments, reward, reward_config, observation
         )
         self.num_envs = self._batch.num_envs
         sim = self._batch.sim
         self.n, self.m = sim.n, sim.m
+        self.observation = sim.observation
         self.possible_agents = list(AGENTS)
         self.agents = list(AGENTS)
-        self._obs_space = observation_space(self.n, self.m)
+        self._obs_space = observation_space(self.n, self.m, self.observation)
         params = self._batch.deployments[0].params
         self._action_spaces = {
             DRONE: drone_action_space(params),
@@ -972,7 +1069,7 @@ class ParallelVectorEnv:
 
     def _check_agent(self, agent: str) -> None:
         if agent not in AGENTS:
-            raise ConfigError(f"agent ({agent!r}) must be one of {list(AGENTS)}.")
+            raise ConfigError(f"agent ({_short(agent)}) must be one of {list(AGENTS)}.")
 
     @property
     def deployments(self) -> list[Deployment]:
@@ -981,6 +1078,14 @@ class ParallelVectorEnv:
     @property
     def sim(self) -> BatchedSimulator:
         return self._batch.sim
+
+    @property
+    def rate(self) -> float:
+        return self.sim.rate
+
+    def set_rate(self, rate: float) -> None:
+        """``JointVectorEnv.set_rate``."""
+        self._batch.set_rate(rate)
 
     def state(self) -> np.ndarray:
         """(B, obs) joint state (the same vector both agents observe)."""
@@ -1015,6 +1120,11 @@ class ParallelVectorEnv:
         missing = [agent for agent in AGENTS if agent not in actions]
         if missing:
             raise InvalidActionError(f"actions must hold both agents {list(AGENTS)}; missing {missing}.")
+        extra = [key for key in actions if key not in AGENTS]
+        if extra:
+            raise InvalidActionError(
+                f"actions key {_short(extra[0])} is not an agent; actions must hold exactly {list(AGENTS)}."
+            )
         b = self.num_envs
         active = ~self._batch.autoreset
         a, tau = _pair(actions[DRONE], f"action of {DRONE}")

@@ -84,6 +84,11 @@ class HaDMCAgent:
     def latent(self, obs: np.ndarray) -> np.ndarray:
         return self.td3.actor(torch.as_tensor(obs, device=self.device).unsqueeze(0))[0].cpu().numpy()
 
+    @torch.inference_mode()
+    def latents(self, obs: np.ndarray) -> np.ndarray:
+        """The actor's latents of a (B, obs_dim) batch, one forward pass."""
+        return self.td3.actor(torch.as_tensor(obs, device=self.device)).cpu().numpy()
+
     def to_env_action(self, latent: np.ndarray, mask: np.ndarray | None) -> tuple[int, np.ndarray]:
         a_dis, time = decode_action(self.cfg, self.decoder, self.ranges, latent, mask)
         return a_dis, np.array([time], dtype=np.float32)
@@ -95,6 +100,17 @@ class HaDMCAgent:
         noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
         latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
         return self.to_env_action(latent, mask), latent
+
+    def explore_batch(
+        self, obs: np.ndarray, masks: np.ndarray
+    ) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+        """``explore`` in B envs at once (the vector env): ((B,) a_dis, (B, 1) times), (B, L) latents."""
+        latent = self.latents(obs)
+        noise = self.gens.numpy.normal(0.0, self.cfg.exploration_noise, size=latent.shape)
+        latent = np.clip(latent + noise, -1.0, 1.0).astype(np.float32)
+        a_dis, u = self.decoder.decode_batch(latent, masks, self.cfg.kappa1)
+        times = self.ranges.to_times(a_dis, u).astype(np.float32)[:, None]
+        return (a_dis, times), latent
 
     def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
         return self.to_env_action(self.latent(obs), mask)

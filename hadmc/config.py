@@ -11,6 +11,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from baselines.common import validate
 from baselines.common.budget import config_for_budget
 from drone_charger_marl.errors import ConfigError
 
@@ -35,6 +36,9 @@ _POSITIVE_INTS = (
     "eval_every",
     "eval_deployments",
     "checkpoint_every",
+    "num_envs",
+    "train_freq",
+    "gradient_steps",
 )
 
 
@@ -92,42 +96,28 @@ class HaDMCConfig:
     eval_deployments: int = 20
     """The last this many train deployments are held out for evaluation (one greedy episode each)."""
     checkpoint_every: int = 20_000
-    """Checkpoint between episodes after every this many steps."""
+    """Checkpoint after every this many steps (between episodes with one env)."""
+    num_envs: int = 1
+    """Envs the policy collects from at once: 1 is one ``JointEnv`` (the paper's); N > 1 a
+    ``JointVectorEnv`` of N envs (``baselines.common.loop``). R_pi's collection uses one env."""
+    train_freq: int = 1
+    """A round of updates after every this many steps of the (vector) env, i.e. every
+    ``train_freq * num_envs`` env steps (SB3's ``train_freq``)."""
+    gradient_steps: int = 1
+    """TD3 updates per round (SB3's ``gradient_steps``): ``gradient_steps / (train_freq * num_envs)``
+    updates per env step; the defaults are the paper's one update per env step."""
 
     def __post_init__(self) -> None:
-        if self.variant not in VARIANTS:
-            raise ConfigError(f"variant ({self.variant!r}) must be one of {VARIANTS}.")
-        for name in _POSITIVE_INTS:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"{name} ({value!r}) must be a positive integer.")
-        if (
-            isinstance(self.pretrain_steps, bool)
-            or not isinstance(self.pretrain_steps, int)
-            or self.pretrain_steps < 0
-        ):
-            raise ConfigError(f"pretrain_steps ({self.pretrain_steps!r}) must be an integer >= 0.")
-        for name in ("hidden", "decoder_hidden"):
-            value = getattr(self, name)
-            if (
-                not isinstance(value, tuple)
-                or not value
-                or not all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in value)
-            ):
-                raise ConfigError(f"{name} ({value!r}) must be a non-empty tuple of positive integers.")
-        for name in ("lr", "decoder_lr", "tau"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1].")
-        if not 0 < self.gamma <= 1:
-            raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
-        for name in ("alpha1", "alpha2"):
-            if not 0 < getattr(self, name) < 1:
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1) (the paper's range).")
-        for name in ("exploration_noise", "target_noise", "target_noise_clip"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
-        if not 0 <= self.latent_percentile < 50:
-            raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
+        validate.one_of("variant", self.variant, VARIANTS)
+        validate.fields(self, _POSITIVE_INTS, validate.positive_int)
+        validate.int_at_least("pretrain_steps", self.pretrain_steps, 0)
+        validate.fields(self, ("hidden", "decoder_hidden"), validate.widths)
+        validate.fields(self, ("lr", "decoder_lr", "tau", "gamma"), validate.unit_interval)
+        validate.fields(self, ("alpha1", "alpha2"), validate.open_unit_interval, "the paper's range")
+        validate.fields(
+            self, ("exploration_noise", "target_noise", "target_noise_clip"), validate.non_negative
+        )
+        validate.percentile("latent_percentile", self.latent_percentile)
         if self.collected_before_policy >= self.total_steps:
             raise ConfigError(
                 f"total_steps ({self.total_steps}) must exceed pretrain_buffer_size "
@@ -191,6 +181,18 @@ BUDGET_LENGTHS: dict[str, dict[str, Any]] = {
         "pretrain_steps": 2_000,
         "eval_every": 5_000,
         "checkpoint_every": 5_000,
+        "lr": 3e-4,
+        "policy_delay": 2,
+    },
+    # 1M: 1,000,000 env steps, 1/8 of the paper's, in about an hour on one core: the policy collects
+    # from 16 envs and takes 2 updates per 16 env steps (1/8 of the paper's update-to-data ratio),
+    # and the decoder 10,000 steps (1/20 of n_pi; ~100 passes over R_pi). The ~112,000 critic steps
+    # get cpu's step sizes, for cpu's reason (docs/hadmc.md, "Budgets").
+    "1M": {
+        "pretrain_steps": 10_000,
+        "num_envs": 16,
+        "train_freq": 1,
+        "gradient_steps": 2,
         "lr": 3e-4,
         "policy_delay": 2,
     },

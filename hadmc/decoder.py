@@ -42,6 +42,16 @@ def nearest_action(z: np.ndarray, codes: np.ndarray, mask: np.ndarray | None) ->
     return int(np.argmin(dist))
 
 
+def nearest_actions(z: np.ndarray, codes: np.ndarray, masks: np.ndarray | None) -> np.ndarray:
+    """``nearest_action`` for a batch: (B, kappa1) z and (B, 2m) masks -> (B,) int64."""
+    dist = ((codes[None, :, :] - z[:, None, :]) ** 2).sum(axis=2)
+    if masks is not None:
+        allowed = masks.astype(bool)
+        allowed |= ~allowed.any(axis=1, keepdims=True)  # a row that allows none: every action
+        dist = np.where(allowed, dist, np.inf)
+    return np.argmin(dist, axis=1)
+
+
 class AdversarialAutoencoder(nn.Module):
     """Encoder [a_emb, a_con] -> h (kappa2), decoder h -> (a_emb_hat, a_con_hat), discriminator.
 
@@ -139,3 +149,12 @@ class ActionDecoder(nn.Module):
         a_dis = nearest_action(latent[:z_dim].astype(np.float64), self.codes_np(), mask)
         x = torch.as_tensor(latent[z_dim:], dtype=torch.float32, device=self.latent_low.device).unsqueeze(0)
         return a_dis, float(self.continuous(x)[0])
+
+    @torch.no_grad()
+    def decode_batch(
+        self, latent: np.ndarray, masks: np.ndarray | None, z_dim: int
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``decode_one`` for (B, kappa1 + x_dim) latents: (B,) a_dis and (B,) u, one forward pass."""
+        a_dis = nearest_actions(latent[:, :z_dim].astype(np.float64), self.codes_np(), masks)
+        x = torch.as_tensor(latent[:, z_dim:], dtype=torch.float32, device=self.latent_low.device)
+        return a_dis, self.continuous(x).cpu().numpy()

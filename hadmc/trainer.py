@@ -87,6 +87,9 @@ def train_hadmc(
         eval_every=cfg.eval_every,
         checkpoint_every=cfg.checkpoint_every,
         log_every=min(1000, cfg.eval_every),
+        train_freq=cfg.train_freq,
+        gradient_steps=cfg.gradient_steps,
+        num_envs=cfg.num_envs,
         prior_steps=cfg.collected_before_policy,  # R_pi's env steps count against the budget
     )
 

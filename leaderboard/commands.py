@@ -41,33 +41,69 @@ def _store(args: argparse.Namespace) -> Store:
 # ----------------------------------------------------------------------------------- submit
 def add_submit(p: argparse.ArgumentParser) -> None:
     p.add_argument("files", nargs="+", help="submission JSON file(s); each is verified and stored on its own")
+    p.add_argument(
+        "--checkpoints",
+        metavar="DIR",
+        default=None,
+        help="folder holding the checkpoint files of learned submissions (any names, subfolders too: "
+        "each scenario's file is the one whose sha256 the submission's 'checkpoints' gives); the policy "
+        "is re-run from it and must reproduce every trace (default: learned ones are replayed only)",
+    )
+    p.add_argument(
+        "--replace",
+        action="store_true",
+        help="store a submission whose (competitor, version, budget, seed, scenario, split) is stored already; "
+        "it counts instead of the earlier one (default: such a submission is refused)",
+    )
     _db_arg(p)
 
 
-def submit_file(store: Store, path: str) -> tuple[bool, str]:
-    """Verify and store one file: (accepted, one-line message)."""
+def submit_file(
+    store: Store,
+    path: str,
+    *,
+    checkpoint_files: dict[str, pathlib.Path] | None = None,
+    replace: bool = False,
+) -> tuple[bool, str]:
+    """Verify (replay; re-run a registered competitor) and store one file: (accepted, one-line
+    message). ``checkpoint_files``: sha256 -> file, from ``evaluation.checkpoint_index(DIR)``."""
     from leaderboard.competitors import registry
+    from leaderboard.evaluation import rerun_registered
     from leaderboard.submission import read_submission
     from leaderboard.verify import verify_submission
 
     try:
         v = verify_submission(read_submission(path), registered=registry())
-        sub_id = store.add(v)
+        store.refuse_duplicate(v.digest)  # before the re-run: a duplicate costs no re-run
+        v = rerun_registered(v, registered=registry(), checkpoint_files=checkpoint_files)
+        sub_id = store.add(v, replace=replace)
     except SubmissionError as e:
-        return False, f"refused {path}: {str(e).removeprefix(f'{path}: ')}"
+        return False, f"refused {_shown(path)}: {str(e).removeprefix(f'{path}: ')}"
     objs = [e.metrics["objective"] for e in v.episodes]
     return True, (
-        f"accepted {path} as #{sub_id}: {v.competitor} {v.version} ({v.kind}, knowledge {v.knowledge}), "
+        f"accepted {_shown(path)} as #{sub_id}: {v.competitor} {v.version} ({v.kind}, knowledge {v.knowledge}), "
         f"seed {v.seed}, "
-        f"{len(v.scenarios)} scenario(s), {len(objs)} episodes replayed, mean objective {sum(objs) / len(objs):.6f}"
+        f"{len(v.scenarios)} scenario(s), {len(objs)} episodes {v.verification}, "
+        f"mean objective {sum(objs) / len(objs):.6f}"
     )
+
+
+def _shown(path: str) -> str:
+    """``path`` for a one-line message: quoted with escapes if it holds a newline or another
+    unprintable character."""
+    return path if str(path).isprintable() else repr(str(path))
 
 
 def cmd_submit(args: argparse.Namespace) -> int:
     store = _store(args)
+    files = None
+    if args.checkpoints is not None:
+        from leaderboard.evaluation import checkpoint_index
+
+        files = checkpoint_index(args.checkpoints)
     refused = 0
     for path in args.files:
-        ok, msg = submit_file(store, path)
+        ok, msg = submit_file(store, path, checkpoint_files=files, replace=args.replace)
         print(msg, file=sys.stdout if ok else sys.stderr)
         refused += not ok
     return EXIT_REFUSED if refused else 0
@@ -242,7 +278,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
 
     from drone_charger_marl.errors import CheckpointError
     from leaderboard.competitors import competitor_names, get_competitor
-    from leaderboard.evaluation import evaluate
+    from leaderboard.evaluation import evaluate, own_checkpoint_files
     from leaderboard.submission import write_submission
 
     store = _store(args)
@@ -285,7 +321,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
             assert sub is not None
             path = out_dir / f"{name}.json"
             write_submission(sub, path)
-            ok, msg = submit_file(store, str(path))
+            ok, msg = submit_file(store, str(path), checkpoint_files=own_checkpoint_files(sub))
             if not ok and "exact duplicate" in msg:
                 bar.write(f"{name}: already in the store ({msg.split(': ', 1)[1]}); wrote {path}")
             else:

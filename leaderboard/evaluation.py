@@ -1,4 +1,5 @@
-"""Running a competitor on whole splits of the standard set: the submission dict (SPEC 8).
+"""Running a competitor on whole splits of the standard set: the submission dict (SPEC 8), and
+re-running a registered competitor to verify a submission under its name (``verify_by_rerun``).
 
 Evaluation looks competitors up in the registry; the referee that checks its output
 (``leaderboard.submission``, ``leaderboard.verify``) does not.
@@ -6,19 +7,30 @@ Evaluation looks competitors up in the registry; the referee that checks its out
 
 from __future__ import annotations
 
+import dataclasses
 import datetime
-from collections.abc import Iterable
+import os
+import pathlib
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from tqdm.auto import tqdm
 
 from drone_charger_marl.constants import SPEC_VERSION
 from drone_charger_marl.episodes import run_episode
-from drone_charger_marl.errors import ConfigError
-from drone_charger_marl.protocol import REFERENCE_BUDGET, Competitor, get_budget
+from drone_charger_marl.errors import ConfigError, SubmissionError
+from drone_charger_marl.protocol import (
+    REFERENCE_BUDGET,
+    Competitor,
+    _safe_repr,
+    get_budget,
+    submission_fields,
+    training_record,
+)
 from drone_charger_marl.standard_set import check_scenario, check_split, load_deployments
 from leaderboard.competitors import get_competitor
 from leaderboard.submission import SUBMISSION_FORMAT
+from leaderboard.verify import RERUN, VerifiedSubmission, check_rerun, file_sha256, verify_submission
 
 
 def evaluate(
@@ -50,7 +62,8 @@ def evaluate(
     ``ObservationOnlyEnv``, and reading the simulator or the deployment raises ``KnowledgeError``.
 
     Returns:
-        The SPEC 8 submission dict (with the v1.1 field ``knowledge``).
+        The SPEC 8 submission dict (with the v1.1 fields ``knowledge`` and, for a learned
+        competitor, ``checkpoints``: the sha256 of each scenario's checkpoint file).
     """
     competitor = name if isinstance(name, Competitor) else get_competitor(name)
     name = competitor.name
@@ -65,18 +78,17 @@ def evaluate(
     if not scenarios:
         raise ConfigError("scenarios (empty) must name at least one scenario.")
     checkpoints = {s: competitor.resolve_checkpoint(s, checkpoint) for s in scenarios}
-    results = []
-    for scenario in scenarios:
-        policy = competitor.make_policy(scenario, checkpoints[scenario])
-        deployments = load_deployments(scenario, split)
-        episodes = [
-            run_episode(policy, d, seed=seed, observation_only=competitor.observation_only).to_dict()
-            for d in tqdm(deployments, desc=f"{name} {scenario}/{split}", disable=not progress, leave=False)
-        ]
-        results.append(
-            {"scenario": scenario, "split": split, "checkpoint": checkpoints[scenario], "episodes": episodes}
-        )
-    return {
+    policies = {s: competitor.make_policy(s, checkpoints[s]) for s in scenarios}
+    results = [
+        {
+            "scenario": scenario,
+            "split": split,
+            "checkpoint": checkpoints[scenario],
+            "episodes": play_policy(policies[scenario], competitor, scenario, split, seed, progress),
+        }
+        for scenario in scenarios
+    ]
+    sub: dict[str, Any] = {
         "format": SUBMISSION_FORMAT,
         "spec": SPEC_VERSION,
         "competitor": competitor.name,
@@ -88,3 +100,149 @@ def evaluate(
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
         "results": results,
     }
+    if competitor.is_learned:
+        sub["checkpoints"] = checkpoint_digests(checkpoints)
+        # SPEC v1.1 env / train_distribution: what each policy says it was trained with (protocol.py)
+        sub.update(submission_fields(competitor, [training_record(policies[s]) for s in scenarios]))
+    return sub
+
+
+def checkpoint_digests(checkpoints: Mapping[str, str | None]) -> dict[str, str]:
+    """scenario -> sha256 of its checkpoint file (SPEC 8 amendment v1.1 ``checkpoints``): what
+    ``dcmarl submit --checkpoints DIR`` finds the files by. A checkpoint that is not one regular
+    file (a folder, a name) has no entry; a registered learned name is then refused at submit."""
+    return {
+        s: file_sha256(path)
+        for s, path in checkpoints.items()
+        if path is not None and pathlib.Path(path).is_file()
+    }
+
+
+def play_split(
+    competitor: Competitor,
+    scenario: str,
+    split: str,
+    seed: int,
+    checkpoint: str | None,
+    progress: bool = False,
+) -> list[dict[str, Any]]:
+    """One fresh policy from ``checkpoint`` played on every deployment of (scenario, split): the
+    re-run of a submission's episodes."""
+    return play_policy(
+        competitor.make_policy(scenario, checkpoint), competitor, scenario, split, seed, progress
+    )
+
+
+def play_policy(
+    policy: Any, competitor: Competitor, scenario: str, split: str, seed: int, progress: bool = False
+) -> list[dict[str, Any]]:
+    """``policy`` played on every deployment of (scenario, split), in the standard order."""
+    deployments = load_deployments(scenario, split)
+    return [
+        run_episode(policy, d, seed=seed, observation_only=competitor.observation_only).to_dict()
+        for d in tqdm(
+            deployments, desc=f"{competitor.name} {scenario}/{split}", disable=not progress, leave=False
+        )
+    ]
+
+
+def checkpoint_index(directory: str | pathlib.Path) -> dict[str, pathlib.Path]:
+    """sha256 -> file for every regular file under ``directory`` (recursively; symlinked folders
+    are not followed): how ``dcmarl submit --checkpoints DIR`` finds each scenario's checkpoint,
+    whatever the files are called."""
+    root = pathlib.Path(directory)
+    if not root.is_dir():
+        raise SubmissionError(f"checkpoints folder ({str(root)!r}) is not a directory.")
+    index: dict[str, pathlib.Path] = {}
+    for folder, _, names in os.walk(root):
+        for name in sorted(names):
+            path = pathlib.Path(folder) / name
+            if not path.is_file():
+                continue
+            try:
+                index.setdefault(file_sha256(path), path)
+            except OSError as e:
+                raise SubmissionError(
+                    f"checkpoint file ({str(path)!r}) cannot be read: {e.strerror or e}."
+                ) from None
+    return index
+
+
+def own_checkpoint_files(sub: Mapping[str, Any]) -> dict[str, pathlib.Path] | None:
+    """sha256 -> file of the checkpoints an ``evaluate`` run on this machine named in ``sub``'s
+    results (their ``checkpoint`` paths): what a sweep or ``benchmark``, which evaluated it
+    themselves, re-run it from. None unless every sha256 of ``sub["checkpoints"]`` is among them
+    (a file moved or rewritten since): the submission is then replayed only."""
+    wanted = sub.get("checkpoints")
+    if not isinstance(wanted, dict) or not wanted:
+        return None
+    files: dict[str, pathlib.Path] = {}
+    for res in sub.get("results", ()):
+        path = res.get("checkpoint") if isinstance(res, dict) else None
+        if isinstance(path, str) and pathlib.Path(path).is_file():
+            files.setdefault(file_sha256(path), pathlib.Path(path))
+    return files if all(sha in files for sha in wanted.values()) else None
+
+
+def verify_by_rerun(
+    sub: Any,
+    *,
+    registered: Mapping[str, Competitor],
+    checkpoint_files: Mapping[str, str | pathlib.Path] | None = None,
+) -> VerifiedSubmission:
+    """Replay ``sub`` (``verify_submission``), then, under a registered name, re-run it
+    (``rerun_registered``). Refusals are one-line ``SubmissionError``s."""
+    verified = verify_submission(sub, registered=registered)
+    return rerun_registered(verified, registered=registered, checkpoint_files=checkpoint_files)
+
+
+def rerun_registered(
+    verified: VerifiedSubmission,
+    *,
+    registered: Mapping[str, Competitor],
+    checkpoint_files: Mapping[str, str | pathlib.Path] | None = None,
+) -> VerifiedSubmission:
+    """Re-run the registered competitor a replayed submission names; the submission marked ``RERUN``.
+
+    A heuristic or oracle is re-run on the submission's deployments with its seed (at its
+    registered version); a learned competitor is re-run from the files of ``checkpoint_files``
+    (sha256 -> path, e.g. ``checkpoint_index(DIR)``) whose sha256 the submission's ``checkpoints``
+    gives per scenario, and is returned unchanged (``REPLAYED``) when ``checkpoint_files`` is None.
+    Every trace must equal the re-run's (``verify.check_rerun``). An unregistered name is returned
+    unchanged: there is nothing to re-run.
+    """
+    competitor = registered.get(verified.competitor)
+    if competitor is None or (competitor.is_learned and checkpoint_files is None):
+        return verified
+    if verified.version != competitor.version:
+        raise SubmissionError(
+            f"submission field 'version' ({_safe_repr(verified.version)}) is not that of the registered "
+            f"competitor {verified.competitor!r} ({competitor.version!r}); a registered name is verified by "
+            "re-running it, so it is submitted at its registered version."
+        )
+    files = checkpoint_files or {}
+    paths: dict[str, str | None] = {s: None for s in verified.scenarios}
+    if competitor.is_learned:
+        for scenario, sha in sorted(verified.checkpoints.items()):
+            if sha not in files:
+                raise SubmissionError(
+                    f"no checkpoint file has the sha256 that 'checkpoints' gives for {scenario} ({sha}); "
+                    "pass the files the submission was evaluated with (`dcmarl submit --checkpoints DIR`, "
+                    "matched by the sha256 of their bytes)."
+                )
+            paths[scenario] = str(files[sha])
+    who = f"{competitor.name} {competitor.version}"
+    rerun: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    for res in verified.document["results"]:
+        scenario, split = res["scenario"], res["split"]
+        ckpt = paths[scenario]
+        try:
+            rerun[(scenario, split)] = play_split(competitor, scenario, split, verified.seed, ckpt)
+        except Exception as e:  # a checkpoint of another competitor, a policy that crashes: one line
+            detail = " ".join(str(e).split())[:300]
+            source = f" from {ckpt}" if ckpt else ""
+            raise SubmissionError(
+                f"re-running {who}{source} on {scenario}/{split} failed: {type(e).__name__}: {detail}"
+            ) from None
+    check_rerun(verified, rerun, who + (" from the submitted checkpoints" if competitor.is_learned else ""))
+    return dataclasses.replace(verified, verification=RERUN)

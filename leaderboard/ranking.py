@@ -17,6 +17,7 @@ import numpy as np
 from drone_charger_marl.constants import SCENARIOS
 from drone_charger_marl.protocol import KNOWLEDGE
 from leaderboard import scores
+from leaderboard.verify import REPLAYED, RERUN
 
 RowKey = tuple[str, str, str | None]
 """(competitor, version, budget)."""
@@ -54,6 +55,9 @@ class LeaderboardRow:
     improvement_over_grd: float | None
     verified: bool
     date: str
+    verification: str = REPLAYED
+    """``RERUN`` ("replayed + re-run") when every counted episode's submission was re-run, else
+    ``REPLAYED``: every trace replayed through the simulator (docs/protocol.md, "Verification")."""
 
     @property
     def is_oracle(self) -> bool:
@@ -72,6 +76,21 @@ def group_cells(episodes: Iterable[dict[str, Any]]) -> dict[RowKey, dict[tuple[i
     for e in sorted(episodes, key=lambda e: e["submission_id"]):
         rows[(e["competitor"], e["version"], e["budget"])][(e["seed"], e["deployment_id"])] = e
     return dict(rows)
+
+
+def _split_by_verification(
+    grouped: dict[RowKey, dict[tuple[int, str], dict[str, Any]]],
+) -> list[tuple[RowKey, dict[tuple[int, str], dict[str, Any]]]]:
+    """Each row's cells, cut in two where some were re-run from their checkpoints and some only
+    replayed: a file that was only replayed (say, someone's traces under a registered name) then
+    gets a row of its own and never changes the score of the re-run row beside it."""
+    out = []
+    for key, cells in grouped.items():
+        parts: dict[str, dict[tuple[int, str], dict[str, Any]]] = defaultdict(dict)
+        for cell, e in cells.items():
+            parts[RERUN if e.get("verification") == RERUN else REPLAYED][cell] = e
+        out.extend((key, parts[v]) for v in (RERUN, REPLAYED) if v in parts)
+    return out
 
 
 def strata_of(
@@ -100,7 +119,8 @@ def build_rows(
     n_boot: int = scores.DEFAULT_BOOTSTRAP,
     seed: int = 0,
 ) -> list[LeaderboardRow]:
-    """Score and rank every (competitor, version, budget) of the stored episodes.
+    """Score and rank every (competitor, version, budget) of the stored episodes (a re-run and a
+    replayed-only part of one are two rows).
 
     Ranked by normalised score when optima are known for every row, else by mean objective.
     """
@@ -117,7 +137,7 @@ def build_rows(
     baseline = {k: v for k, v in grouped.items() if k[0] == BASELINE}
     base_cells = max(baseline.items(), key=lambda kv: (len(kv[1]), kv[0][1]))[1] if baseline else None
     rows = []
-    for (name, version, budget), cells in grouped.items():
+    for (name, version, budget), cells in _split_by_verification(grouped):
         eps = list(cells.values())
         norm = strata_of(cells, normalised)
         n_cov = sum(m.size for m in norm.values())
@@ -152,6 +172,7 @@ def build_rows(
                 improvement_over_grd=p_imp,
                 verified=all(bool(e["verified"]) for e in eps),
                 date=max(e["submitted_at"] for e in eps),
+                verification=RERUN if eps[0].get("verification") == RERUN else REPLAYED,
             )
         )
     use_norm = bool(rows) and all(r.normalised is not None for r in rows)

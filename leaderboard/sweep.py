@@ -4,7 +4,9 @@ Cells run in workers (a local process pool, or Ray tasks on ``ray.init(address=.
 cluster runs the identical command); the driver alone verifies and writes the store, as
 results arrive. A cell is finished when its submission file exists and is in the store;
 rerunning a sweep skips finished cells (resumable), and a cell whose file exists but did
-not reach the store is only verified and submitted again. A cell whose folder holds an
+not reach the store is only verified and submitted again. The driver verifies a cell as
+``dcmarl submit --checkpoints`` does: replayed, then re-run (a learned cell from the checkpoint
+its evaluation used), so sweep cells are "replayed + re-run". A cell whose folder holds an
 earlier training attempt (interrupted, or finished without a submission) calls ``train`` with
 ``TrainOptions(resume=True)``: the run continues from its checkpoint, and a finished run
 returns at once (a plugin that cannot resume decides itself, e.g. starts over).
@@ -31,7 +33,7 @@ from drone_charger_marl.errors import CheckpointError, ConfigError, SubmissionEr
 from drone_charger_marl.protocol import Competitor, TrainOptions, get_budget
 from drone_charger_marl.standard_set import check_scenario
 from leaderboard.competitors import get_competitor, registry
-from leaderboard.evaluation import evaluate
+from leaderboard.evaluation import evaluate, own_checkpoint_files, rerun_registered
 from leaderboard.store import Store
 from leaderboard.submission import read_submission, write_submission
 from leaderboard.verify import verify_submission
@@ -118,11 +120,22 @@ def _holds_training(cdir: pathlib.Path) -> bool:
     return any(p.name != SUBMISSION_FILE for p in cdir.iterdir())
 
 
-def _submit_file(store: Store, cell: SweepCell, path: pathlib.Path) -> CellOutcome:
+def _submit_file(
+    store: Store, cell: SweepCell, path: pathlib.Path, competitors: dict[str, Competitor] | None = None
+) -> CellOutcome:
+    """Verify a cell's file and store it. The sweep evaluated it itself, so it is re-run as
+    ``dcmarl submit`` re-runs a registered name: from the checkpoint files the file's results name
+    (``own_checkpoint_files``), with the sweep's own ``competitors`` counted as registered (the
+    registry's entry wins a name both hold)."""
+    registered = {**(competitors or {}), **registry()}
     try:
-        verified = verify_submission(read_submission(path), registered=registry())
+        sub = read_submission(path)
+        verified = verify_submission(sub, registered=registered)
         if store.has_digest(verified.digest):
             return CellOutcome(cell, "duplicate", "already in the store")
+        verified = rerun_registered(
+            verified, registered=registered, checkpoint_files=own_checkpoint_files(sub)
+        )
         store.add(verified)
     except SubmissionError as e:
         return CellOutcome(cell, "failed", f"refused: {e}")
@@ -130,10 +143,12 @@ def _submit_file(store: Store, cell: SweepCell, path: pathlib.Path) -> CellOutco
 
 
 def _finished(store: Store, path: pathlib.Path) -> bool:
+    """Whether the cell's file is in the store (by digest: no registry rule is needed to tell, so
+    a file stored before a rule was added still counts as finished)."""
     if not path.exists():
         return False
     try:
-        return store.has_digest(verify_submission(read_submission(path), registered=registry()).digest)
+        return store.has_digest(verify_submission(read_submission(path)).digest)
     except SubmissionError:
         return False
 
@@ -232,7 +247,7 @@ def run_sweep(
             outcomes.append(CellOutcome(cell, "skipped", "finished before"))
             bar.update()
         elif path.exists():
-            outcomes.append(_submit_file(store, cell, path))
+            outcomes.append(_submit_file(store, cell, path, by_name))
             bar.update()
         elif not train and by_name[cell.competitor].is_learned:
             outcomes.append(CellOutcome(cell, "missing", "no submission file, and train=False"))
@@ -247,7 +262,7 @@ def run_sweep(
                     CellOutcome(cell, "failed", f"{type(result).__name__}: {result}".splitlines()[0])
                 )
             else:
-                outcomes.append(_submit_file(store, cell, pathlib.Path(result)))
+                outcomes.append(_submit_file(store, cell, pathlib.Path(result), by_name))
             bar.set_postfix_str(f"{cell.label()}: {outcomes[-1].status}")
             bar.update()
     bar.close()

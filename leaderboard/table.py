@@ -14,6 +14,7 @@ from typing import Any
 from drone_charger_marl.constants import SCENARIOS, SPEC_VERSION
 from drone_charger_marl.errors import UnknownNameError
 from leaderboard.ranking import BASELINE, TIME_PARTS, LeaderboardRow, ranked_by_normalised
+from leaderboard.verify import REPLAYED, RERUN
 
 FORMATS = ("rich", "markdown", "csv", "html", "json")
 ORACLE_MARK = "†"
@@ -24,6 +25,11 @@ KNOWLEDGE_NOTE = (
 )
 UNDECLARED = "-"
 UNDECLARED_NOTE = f"knowledge {UNDECLARED}: stored before SPEC v1.1, when no class was declared."
+VERIFICATION_NOTE = (
+    f"verified = {REPLAYED}: every trace replayed through the simulator and its metrics recomputed; "
+    f"{RERUN}: also reproduced action for action by re-running the registered competitor (learned ones "
+    "from the checkpoint files of the submitted sha256s); a row shows the weaker of its counted submissions."
+)
 
 
 DATA_COLUMNS = ("competitor", "version", "kind", "knowledge", "budget", "date")
@@ -73,6 +79,7 @@ def notes(rows: list[LeaderboardRow], esc: Callable[[str], str] = str) -> list[s
         names = ", ".join(esc(p) for p in partial)
         out.append(f"Normalised score over deployments with a known optimum only for: {names}.")
     out.append(KNOWLEDGE_NOTE)
+    out.append(VERIFICATION_NOTE)
     if any(r.knowledge is None for r in rows):
         out.append(UNDECLARED_NOTE)
     if any(r.is_oracle for r in rows):
@@ -102,7 +109,7 @@ def display_columns(row: LeaderboardRow) -> dict[str, str]:
     cols["time"] = _f(row.completion_time, 1)
     for part, short in zip(TIME_PARTS, ("flight", "obs", "chg", "wait")):
         cols[short] = _f(row.time_split[part], 1)
-    cols["verified"] = "yes" if row.verified else "no"
+    cols["verified"] = row.verification if row.verified else "no"
     cols["date"] = row.date[:10]
     return cols
 
@@ -134,6 +141,7 @@ def flat_record(row: LeaderboardRow) -> dict[str, Any]:
     rec.update(row.time_split)
     rec["charging_stops"] = row.charging_stops
     rec["verified"] = row.verified
+    rec["verification"] = row.verification
     rec["date"] = row.date
     return rec
 

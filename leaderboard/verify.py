@@ -14,9 +14,10 @@ import dataclasses
 import hashlib
 import json
 import math
+import pathlib
 import re
 import sys
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from typing import Any
 
 from drone_charger_marl.constants import SPEC_VERSION
@@ -30,6 +31,7 @@ from drone_charger_marl.protocol import (
     Competitor,
     _safe_repr,
     lookalike_of,
+    name_key,
     name_problem,
 )
 from drone_charger_marl.simulator import METRIC_KEYS
@@ -53,6 +55,16 @@ SEED_LIMIT = 2**32
 """Seeds are integers in [0, SEED_LIMIT)."""
 CHECKPOINT_DIGEST = re.compile(r"[0-9a-f]{64}")
 TRAIN_DISTRIBUTIONS = ("split", "generator")
+CREATED_MAX = 64
+"""``created``, when present, is a printable string (a timestamp) of at most this many characters."""
+MESSAGE_DETAIL = 300
+"""A refusal quotes at most this many characters of an error raised below the referee."""
+HOMOGLYPHS = str.maketrans(
+    "АВЕЅІЈКМНОРСТХУҮԁԚԜаеорсухѕіјһӏԛԝЗΑΒΕΖΗΙΚΜΝΟΡΤΥΧαικνορυχ",
+    "ABESIJKMHOPCTXYYdQWaeopcyxsijhlqw3ABEZHIKMNOPTYXaikvopux",
+)
+"""Cyrillic and Greek letters that look like Latin letters (or a digit): a name equal to a
+registered one once these are mapped is a lookalike of it (``ОРТ`` in Cyrillic for ``OPT``)."""
 TOP_LEVEL_KEYS = (
     "format",
     "spec",
@@ -70,6 +82,13 @@ TOP_LEVEL_KEYS = (
 )
 """The top-level keys a submission may hold (SPEC 8, amendment v1.1): those ``dcmarl evaluate``
 writes, plus the optional ``env``, ``train_distribution`` and ``checkpoints``; any other is refused."""
+REPLAYED = "replayed"
+"""Verification of every stored submission: each trace replayed through the simulator, each
+claimed metric recomputed."""
+RERUN = "replayed + re-run"
+"""Also reproduced action for action by re-running the registered competitor (from the
+checkpoint files of the submitted sha256s, for a learned one)."""
+VERIFICATIONS = (REPLAYED, RERUN)
 
 
 def _r(value: Any) -> str:
@@ -102,6 +121,13 @@ class VerifiedSubmission:
     episodes: tuple[VerifiedEpisode, ...]
     document: dict[str, Any]
     """The submission as received, extra fields included."""
+    checkpoints: dict[str, str] = dataclasses.field(default_factory=dict)
+    """scenario -> sha256 of its checkpoint file, as submitted (``checkpoints``; empty if absent)."""
+    trace_digests: tuple[tuple[str, str, str], ...] = ()
+    """(scenario, split, sha256 of that split's traces): equal digests are identical traces."""
+    verification: str = REPLAYED
+    """How it was verified, one of ``VERIFICATIONS``; ``RERUN`` is set by the caller that re-ran it
+    (``leaderboard.evaluation.verify_by_rerun``), never by the referee."""
 
     @property
     def scenarios(self) -> list[str]:
@@ -161,6 +187,24 @@ def _digest(head: dict[str, Any], traces: list[tuple[str, list[Any]]]) -> str:
     return hashlib.sha256(text.encode()).hexdigest()
 
 
+def trace_digest(traces: list[tuple[str, Any]]) -> str:
+    """sha256 of one (scenario, split)'s (deployment id, stages) pairs, in id order: two
+    submissions with equal digests played every deployment of that split identically."""
+    text = json.dumps(
+        sorted(traces, key=lambda t: t[0]), sort_keys=True, separators=(",", ":"), allow_nan=False
+    )
+    return hashlib.sha256(text.encode()).hexdigest()
+
+
+def file_sha256(path: str | pathlib.Path) -> str:
+    """sha256 hex of a file's bytes, read in blocks (what ``checkpoints`` holds per scenario)."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
 def _field(sub: dict[str, Any], key: str, rule: str, ok: Any) -> Any:
     if key not in sub:
         raise SubmissionError(f"submission field {_r(key)} is missing; it {rule}.")
@@ -177,8 +221,12 @@ def verify_submission(sub: Any, *, registered: Mapping[str, Competitor] | None =
     one of ``KNOWLEDGE``; ``kind`` or ``knowledge`` other than those of the competitor of that
     name in ``registered``), unknown (scenario, split), a (scenario, split) named twice,
     unknown/duplicated/missing deployments, malformed stages, NaN/inf anywhere, missing or
-    unreproduced metrics. A trace that stops before the episode ends replays as an abandoned
-    failure (objective 0).
+    unreproduced metrics; ``checkpoints`` naming a scenario without results, or missing (or
+    lacking a scenario) under a registered learned name. A trace that stops before the episode
+    ends replays as an abandoned failure (objective 0).
+
+    This is the replay only (``REPLAYED``); re-running a registered competitor is
+    ``leaderboard.evaluation.verify_by_rerun``, which calls this first.
 
     ``registered``: the registered competitors by name (``leaderboard.competitors.registry()``,
     what ``dcmarl submit`` and the sweeps pass); None checks every name as unregistered.
@@ -204,13 +252,14 @@ def verify_submission(sub: Any, *, registered: Mapping[str, Competitor] | None =
     )
     del fmt
     name = _field(sub, "competitor", NAME_RULE, lambda v: name_problem(v) is None)
-    imitated = lookalike_of(name, registered or {})
+    imitated = _imitated(name, registered or {})
     if imitated is not None:
         raise SubmissionError(
             f"submission field 'competitor' ({_r(name)}) imitates the registered competitor {_r(imitated)} "
-            "(equal after NFKC and casefold); use that exact name or another one."
+            "(equal after NFKC and casefold, Cyrillic and Greek lookalike letters read as Latin); use that "
+            "exact name or another one."
         )
-    version = _field(sub, "version", "must be a non-empty string", lambda v: isinstance(v, str) and v != "")
+    version = _field(sub, "version", NAME_RULE, lambda v: name_problem(v) is None)
     seed = _field(
         sub,
         "seed",
@@ -241,17 +290,82 @@ def verify_submission(sub: Any, *, registered: Mapping[str, Competitor] | None =
     episodes: list[VerifiedEpisode] = []
     traces: list[tuple[str, list[Any]]] = []
     seen_splits: set[tuple[str, str]] = set()
+    digests: list[tuple[str, str, str]] = []
     for r, res in enumerate(results):
+        start = len(traces)
         episodes.extend(_verify_result(r, res, seen_splits, traces))
+        digests.append((res["scenario"], res["split"], trace_digest(traces[start:])))
+    checkpoints = _checkpoints(sub, name, kind, entry, sorted({s for s, _, _ in digests}))
     head = {"spec": spec, "competitor": name, "version": version, "budget": budget, "seed": seed}
     return VerifiedSubmission(
-        name, version, kind, knowledge, budget, seed, spec, _digest(head, traces), tuple(episodes), sub
+        name,
+        version,
+        kind,
+        knowledge,
+        budget,
+        seed,
+        spec,
+        _digest(head, traces),
+        tuple(episodes),
+        sub,
+        checkpoints,
+        tuple(digests),
     )
 
 
+def _checkpoints(
+    sub: dict[str, Any], name: str, kind: str, registered: Competitor | None, scenarios: list[str]
+) -> dict[str, str]:
+    """The submitted ``checkpoints`` (scenario -> sha256): only of scenarios the submission has
+    results for, and, under a registered learned name, required for every one of them."""
+    ckpts: dict[str, str] = dict(sub.get("checkpoints", {}))
+    extra = [s for s in ckpts if s not in scenarios]
+    if extra:
+        raise SubmissionError(
+            f"submission field 'checkpoints' names scenario {_r(extra[0])}, which has no results here; "
+            f"it maps the submitted scenarios ({', '.join(scenarios)}) to the sha256 of their checkpoints."
+        )
+    if registered is not None and registered.is_learned and kind == "learned":
+        missing = [s for s in scenarios if s not in ckpts]
+        if missing:
+            what = "is missing" if "checkpoints" not in sub else f"has no sha256 for {', '.join(missing)}"
+            raise SubmissionError(
+                f"submission field 'checkpoints' {what}; a submission under the registered learned "
+                f"competitor {_r(name)} must carry {{scenario: sha256 of its checkpoint file}} for every "
+                f"scenario (SPEC 8 amendment v1.1): re-run `dcmarl evaluate {name} --checkpoint ... "
+                "--out FILE`, which writes it."
+            )
+    return ckpts
+
+
+def _imitated(name: str, registered: Mapping[str, Competitor]) -> str | None:
+    """The registered name ``name`` imitates: equal after NFKC and casefold (``lookalike_of``), or
+    after reading the ``HOMOGLYPHS`` as the Latin letters they look like; None if none."""
+    found = lookalike_of(name, registered)
+    if found is not None:
+        return found
+    key = name_key(name.translate(HOMOGLYPHS))
+    return next((r for r in registered if r != name and name_key(r.translate(HOMOGLYPHS)) == key), None)
+
+
+def _clip(e: BaseException) -> str:
+    text = " ".join(str(e).split())
+    return text if len(text) <= MESSAGE_DETAIL else text[: MESSAGE_DETAIL - 3] + "..."
+
+
+def _is_timestamp(value: Any) -> bool:
+    return isinstance(value, str) and 0 < len(value) <= CREATED_MAX and value.isprintable()
+
+
 def _check_amendment_fields(sub: dict[str, Any]) -> None:
-    """The optional v1.1 fields, when present: ``env`` a dict of str -> JSON scalar,
-    ``train_distribution`` one of ``TRAIN_DISTRIBUTIONS``, ``checkpoints`` scenario -> sha256 hex."""
+    """The optional fields, when present: ``created`` a short printable string; (v1.1) ``env`` a
+    dict of str -> JSON scalar, ``train_distribution`` one of ``TRAIN_DISTRIBUTIONS``,
+    ``checkpoints`` scenario -> sha256 hex."""
+    if "created" in sub and not _is_timestamp(sub["created"]):
+        raise SubmissionError(
+            f"submission field 'created' ({_r(sub['created'])}) must be a printable string of 1 to "
+            f"{CREATED_MAX} characters, a timestamp such as `dcmarl evaluate` writes ('2026-12-21T18:56:24+00:00')."
+        )
     if "env" in sub:
         env = sub["env"]
         if not isinstance(env, dict):
@@ -322,7 +436,7 @@ def _verify_result(
             else None
         )
     except (KeyError, ValueError) as e:
-        raise SubmissionError(f"{where}: {e}") from None
+        raise SubmissionError(f"{where}: {_clip(e)}") from None
     if deployments is None:
         raise SubmissionError(
             f"{where}: 'scenario' ({_r(scenario)}) and 'split' ({_r(split)}) must be strings."
@@ -356,7 +470,7 @@ def _verify_result(
         try:
             actual = replay_stages(by_id[did], stages)
         except (InvalidActionError, InvalidActionTypeError) as e:
-            raise SubmissionError(f"{did}: malformed stages: {e}") from None
+            raise SubmissionError(f"{did}: malformed stages: {_clip(e)}") from None
         if not isinstance(claimed, dict):
             raise SubmissionError(f"{did}: 'metrics' must be an object with {list(REQUIRED_METRICS)}.")
         missing = [key for key in REQUIRED_METRICS if key not in claimed]
@@ -377,3 +491,35 @@ def _verify_result(
             f"{', '.join(missing_ids[:MAX_DETAIL])}{more}; every deployment of a split must be present."
         )
     return out
+
+
+def check_rerun(
+    verified: VerifiedSubmission, rerun: Mapping[tuple[str, str], Sequence[Mapping[str, Any]]], who: str
+) -> None:
+    """Refuse ``verified`` unless every submitted trace equals the re-run's, stage for stage.
+
+    ``rerun``: (scenario, split) -> the re-run's episodes (``EpisodeRecord.to_dict()``: at least
+    ``deployment_id`` and ``stages``); ``who`` names what was re-run, for the message. The re-run's
+    stages go through JSON first, so values compare exactly as a submission file writes them.
+    """
+    for res in verified.document["results"]:
+        key = (res["scenario"], res["split"])
+        submitted = {ep["deployment_id"]: ep["stages"] for ep in res["episodes"]}
+        played = {ep["deployment_id"]: ep["stages"] for ep in rerun.get(key, ())}
+        for did, stages in submitted.items():
+            if did not in played:
+                raise SubmissionError(f"{did}: re-running {who} gave no episode of this deployment.")
+            again = json.loads(json.dumps(played[did], allow_nan=False))
+            if stages == again:
+                continue
+            k = next(
+                (i for i, (a, b) in enumerate(zip(stages, again)) if a != b), min(len(stages), len(again))
+            )
+            if k < len(stages) and k < len(again):
+                detail = f"stage {k} is {_r(stages[k])} in the submission, {_r(again[k])} re-run"
+            else:
+                detail = f"the submission has {len(stages)} stages, the re-run {len(again)}"
+            raise SubmissionError(
+                f"{did}: the trace is not what re-running {who} gives ({detail}); a submission under a "
+                "registered name is accepted only if re-running it reproduces every trace."
+            )

@@ -48,3 +48,61 @@ def test_an_unknown_field_is_named(name) -> None:
 
 def test_hadmcs_variant_is_its_argument() -> None:
     assert hadmc_config.budget_config("smoke", 1321, "no_aae").variant == "no_aae"
+
+
+@pytest.mark.parametrize("name", BUILDERS)
+def test_every_learner_has_settings_for_every_leaderboard_budget(name) -> None:
+    from drone_charger_marl.protocol import BUDGETS
+
+    for budget in BUDGETS.values():
+        assert BUILDERS[name](budget.name, budget.env_steps).total_steps == budget.env_steps
+
+
+@pytest.mark.parametrize("name", ["HaDMC", "HyAR", "TD3", "DQN"])
+def test_the_off_policy_learners_update_once_per_env_step_except_at_1m(name) -> None:
+    """The paper's one update after every env step at every budget but ``1M``, where they collect from
+    16 envs at 2 updates per 16 env steps (docs/hadmc.md and docs/baselines.md, "Budgets")."""
+    from drone_charger_marl.protocol import BUDGETS
+
+    for budget in BUDGETS.values():
+        cfg = BUILDERS[name](budget.name, budget.env_steps)
+        ratio = cfg.gradient_steps / (cfg.train_freq * cfg.num_envs)
+        if budget.name == "1M":
+            assert (cfg.num_envs, cfg.train_freq, cfg.gradient_steps) == (16, 1, 2), budget.name
+        elif name == "DQN":
+            assert (cfg.num_envs, ratio) == (1, 1 / 4), budget.name  # SB3's train_freq 4
+        else:
+            assert (cfg.num_envs, ratio) == (1, 1.0), budget.name
+
+
+def test_hadmcs_cpu_config_is_the_shipped_checkpoints() -> None:
+    """The update-to-data fields were added at their old behaviour: cpu's config is what it was."""
+    cfg = hadmc_config.budget_config("cpu", 40_000)
+    assert (cfg.num_envs, cfg.train_freq, cfg.gradient_steps) == (1, 1, 1)
+    assert (
+        hadmc_config.HaDMCConfig.from_dict(
+            {k: v for k, v in cfg.to_dict().items() if k not in ("num_envs", "train_freq", "gradient_steps")}
+        )
+        == cfg
+    )
+
+
+@pytest.mark.parametrize(
+    ("build", "field", "value", "message"),
+    [
+        (hadmc_config.HaDMCConfig, "lr", 0.0, r"lr \(0.0\) must be in \(0, 1\]\."),
+        (hyar_config.HyARConfig, "actor_lr", "0.1", r"actor_lr \('0.1'\) must be in \(0, 1\]\."),
+        (sb3_agents.TD3Config, "learning_rate", True, r"learning_rate \(True\) must be in \(0, 1\]\."),
+        (hadmc_config.HaDMCConfig, "batch_size", True, r"batch_size \(True\) must be a positive integer\."),
+        (hyar_config.HyARConfig, "batch_size", 0, r"batch_size \(0\) must be an integer >= 1\."),
+        (sb3_agents.TD3Config, "hidden", (64, 0), r"hidden \(\(64, 0\)\) must be a non-empty tuple"),
+        (hadmc_config.HaDMCConfig, "target_noise", -1.0, r"target_noise \(-1.0\) must be >= 0\."),
+        (sb3_agents.TD3Config, "action_noise", -1.0, r"action_noise \(-1.0\) must be a number >= 0\."),
+        (hyar_config.HyARConfig, "relabel", 1, r"relabel \(1\) must be a bool\."),
+    ],
+)
+def test_the_configs_share_one_validator(build, field, value, message) -> None:
+    """``baselines.common.validate``: a bad field is a ConfigError naming it, its value and the rule
+    (a string or a bool is refused where a number is asked for, not a TypeError)."""
+    with pytest.raises(ConfigError, match=message):
+        build(**{field: value})

@@ -18,7 +18,9 @@ too, so that a learner stepping a simulator around the env classes would show.
 The training count must equal the budget's ``env_steps`` exactly, for every learner: the
 rollout learners stop on the budget, not at the next rollout boundary (the PPO core's HPPO and
 PPO-Mask cut their last rollout to the steps left, its last row taken by only the envs needed;
-docs/baselines.md, "Hyperparameters").
+docs/baselines.md, "Hyperparameters"), and so do the off-policy learners on the vector env
+(``num_envs`` > 1, the ``1M`` budget's collection: our loop's last step is taken by only the envs
+needed; SB3's budget must be whole vector steps).
 """
 
 from __future__ import annotations
@@ -155,3 +157,20 @@ def test_a_budget_inside_a_collection_is_not_exceeded(name: str, steps: StepCoun
     """301 steps: inside DQN's train_freq of 4, and not a multiple of the PPO core's 16 envs."""
     _train(name, Budget("smoke", 301), tmp_path / "run")
     assert steps.train == 301
+
+
+@pytest.mark.parametrize(("name", "num_envs"), [("HaDMC", 3), ("HyAR", 3), ("TD3", 4)])
+def test_a_vector_env_run_takes_exactly_the_budget(
+    name: str, num_envs: int, steps: StepCounter, tmp_path
+) -> None:
+    """``num_envs`` > 1 (the ``1M`` budget's collection): 1,000 steps, not a multiple of 3 for our
+    loop (its last step is taken by one env), a multiple of 4 for SB3 (which steps all its envs)."""
+    from drone_charger_marl.protocol import TrainOptions
+
+    options = TrainOptions(
+        device="cpu", threads=1, progress=False, overrides={"num_envs": num_envs, "gradient_steps": 2}
+    )
+    get_competitor(name).train("SA1", Budget("smoke", 1000), 0, tmp_path / "run", options)
+    assert steps.train == 1000
+    assert steps.vector_train == 1000 - (500 if name == "HaDMC" else 0)  # HaDMC's R_pi: one env
+    assert steps.sim_train == steps.train - steps.vector_train

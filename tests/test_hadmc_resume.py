@@ -2,7 +2,9 @@
 
 A real ``dcmarl train`` subprocess is killed with SIGKILL once a checkpoint past step 0 exists;
 the resumed run must start from that checkpoint's step, finish, and end with exactly the
-weights of an uninterrupted run (checkpoints fall between episodes and hold every RNG).
+weights of an uninterrupted run (checkpoints hold every RNG; with one env they fall between
+episodes, with the vector env (``--set num_envs=4``) they hold its whole state, episodes in
+progress included).
 """
 
 from __future__ import annotations
@@ -52,12 +54,18 @@ def _checkpoint_step(path) -> int:  # noqa: ANN001
     return int(load_checkpoint(path, (RUN_KIND,))["loop"]["counters"]["steps"])
 
 
+@pytest.mark.parametrize(
+    "num_envs", [1, pytest.param(4, marks=pytest.mark.slow)], ids=["one-env", "vector-env"]
+)
 @pytest.mark.parametrize("past_first", [False, True], ids=["first-checkpoint", "later-checkpoint"])
-def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, past_first: bool) -> None:
+def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(
+    tmp_path, past_first: bool, num_envs: int
+) -> None:
     out = tmp_path / "run"
     ckpt = out / "checkpoint.pt"
     first = budget_config("smoke", get_budget("smoke").env_steps).pretrain_buffer_size
-    proc = subprocess.Popen(_train_cmd(str(out)), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    sets = ("--set", f"num_envs={num_envs}", "--set", "gradient_steps=2") if num_envs > 1 else ()
+    proc = subprocess.Popen(_train_cmd(str(out), *sets), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
     try:
         deadline = time.monotonic() + 90
         # the first checkpoint is written right after pre-training, at step R_pi's size
@@ -80,7 +88,9 @@ def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, past
     total = get_budget("smoke").env_steps
     assert 0 < killed_at < total, "the kill must land mid-run"
 
-    done = subprocess.run(_train_cmd(str(out), "--resume"), capture_output=True, text=True, timeout=600)
+    done = subprocess.run(
+        _train_cmd(str(out), *sets, "--resume"), capture_output=True, text=True, timeout=600
+    )
     assert done.returncode == 0, done.stdout + done.stderr
     assert _checkpoint_step(ckpt) == total
     rows = list(csv.reader(open(out / "metrics.csv")))[1:]
@@ -88,8 +98,9 @@ def test_kill_minus_nine_then_resume_matches_an_uninterrupted_run(tmp_path, past
     assert steps == sorted(steps) and len(steps) == len(set(steps)), "no episode is logged twice after resume"
     assert steps[-1] == total or steps[-1] > killed_at
 
+    overrides = {"num_envs": num_envs, "gradient_steps": 2} if num_envs > 1 else {}
     reference = train_hadmc(
-        "SA1", budget_config("smoke", total), 0, tmp_path / "ref", device="cpu", progress=False
+        "SA1", budget_config("smoke", total, **overrides), 0, tmp_path / "ref", device="cpu", progress=False
     )
     ours = HaDMCPolicy(out / "policy_last.pt").actor.state_dict()
     theirs = HaDMCPolicy(reference.policy_path.with_name("policy_last.pt")).actor.state_dict()

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from drone_charger_marl.episodes import replay_stages
-from drone_charger_marl.errors import ConfigError, UnknownNameError
+from drone_charger_marl.errors import ConfigError, SubmissionError, UnknownNameError
 from drone_charger_marl.standard_set import get_deployment
 from leaderboard import plots, scores
 from leaderboard.evaluation import evaluate
@@ -168,12 +168,15 @@ def test_without_optima_rank_by_mean_objective(filled):
 
 
 def test_resubmission_of_a_cell_replaces_it(tmp_path, grd, weak):
-    """The same (competitor, version, seed, deployment) counts once: the latest wins."""
+    """The same (competitor, version, seed, deployment) counts once: the latest wins (a
+    resubmission of a stored cell is refused unless ``replace=True``, ``dcmarl submit --replace``)."""
     st = Store(tmp_path / "lb.sqlite")
     st.add(verify_submission(grd))
     relabelled = copy.deepcopy(weak)
     relabelled["competitor"], relabelled["version"], relabelled["kind"] = "GRD", "1.0", "heuristic"
-    st.add(verify_submission(relabelled))
+    with pytest.raises(SubmissionError, match="is stored already"):
+        st.add(verify_submission(relabelled))
+    st.add(verify_submission(relabelled), replace=True)
     (row,) = build_rows(st.episodes(), None, n_boot=50)
     assert row.episodes == 100
     lazy = np.mean([e["metrics"]["objective"] for e in weak["results"][0]["episodes"]])

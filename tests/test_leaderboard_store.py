@@ -4,9 +4,11 @@ it exactly as before) and concurrent submitters that do not corrupt it."""
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import multiprocessing
 import pathlib
+import re
 import sqlite3
 import subprocess
 import sys
@@ -181,3 +183,71 @@ def test_writer_waits_for_a_held_lock(tmp_path, sub):
         holder.close()
     assert proc.wait(timeout=60) == 0
     assert sorted(s.seed for s in st.submissions()) == [0, 1]
+
+
+def _learned(sub: dict, seed: int, sha: str) -> dict:
+    """``sub`` as an unregistered learned competitor's, with a claimed checkpoint per scenario."""
+    out = with_seed(sub, seed)
+    out.update(competitor="Mine", kind="learned", knowledge="none", budget="smoke")
+    out["checkpoints"] = {s: sha for s in ("SA1", "SA2")}
+    return out
+
+
+def test_the_store_keys_cells_and_keeps_distinct_seeds_distinct(tmp_path, sub):
+    st = Store(tmp_path / "lb.sqlite")
+    st.add(verify_submission(_learned(sub, 0, "a" * 64)))
+    before = (tmp_path / "lb.sqlite").read_bytes()
+    cases = {
+        "same key": (
+            _learned(sub, 0, "b" * 64),
+            "Mine 1.0 (budget smoke, seed 0) on SA1/test is stored already",
+        ),
+        "same checkpoint": (_learned(sub, 1, "a" * 64), "the SA1 checkpoint (sha256 aaaaaaaaaaaa...)"),
+        "same traces": (_learned(sub, 1, "b" * 64), "the SA1/test traces are identical"),
+    }
+    for case, (doc, message) in cases.items():
+        v = verify_submission(doc)
+        if case == "same key":
+            v = dataclasses.replace(v, digest="0" * 64)  # the same key with other content
+        with pytest.raises(SubmissionError, match=re.escape(message)):
+            st.add(v)
+        assert (tmp_path / "lb.sqlite").read_bytes() == before, case
+    # a re-run submission may repeat traces (its checkpoints were proven distinct)
+    rerun = dataclasses.replace(
+        verify_submission(_learned(sub, 1, "b" * 64)), verification="replayed + re-run"
+    )
+    assert st.add(rerun) == 2
+    assert [s.verification for s in st.submissions()] == ["replayed", "replayed + re-run"]
+    with pytest.raises(SubmissionError, match="verification"):
+        st.add(dataclasses.replace(rerun, verification="trust me"))
+
+
+def test_a_store_of_schema_2_is_read_as_replayed_and_migrated_with_its_digests(tmp_path, sub):
+    path = tmp_path / "old.sqlite"
+    Store(path).add(verify_submission(_learned(sub, 0, "a" * 64)))
+    con = sqlite3.connect(path)
+    con.execute("ALTER TABLE submissions DROP COLUMN verification")
+    con.execute("DROP TABLE checkpoints")
+    con.execute("DROP TABLE traces")
+    con.execute("UPDATE meta SET value = '2' WHERE key = 'schema'")
+    con.commit()
+    con.close()
+    st = Store(path)
+    before = path.read_bytes()
+    assert [s.verification for s in st.submissions()] == ["replayed"]
+    assert {e["verification"] for e in st.episodes()} == {"replayed"}
+    assert path.read_bytes() == before  # reading never migrates
+    for doc, message in (
+        (_learned(sub, 1, "a" * 64), "SA1 checkpoint"),
+        (_learned(sub, 1, "b" * 64), "traces"),
+    ):
+        with pytest.raises(SubmissionError, match=message):  # the migration filled both tables
+            st.add(verify_submission(doc))
+        assert path.read_bytes() == before  # a refused write leaves it unmigrated
+    st.add(verify_submission(with_seed(sub, 0)))
+    con = sqlite3.connect(path)
+    assert con.execute("SELECT value FROM meta WHERE key = 'schema'").fetchone() == (
+        store_mod.SCHEMA_VERSION,
+    )
+    assert con.execute("SELECT COUNT(*) FROM traces").fetchone() == (4,)
+    con.close()

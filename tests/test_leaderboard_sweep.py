@@ -55,8 +55,8 @@ def toy_train(
             best = max(best, (rec.metrics["objective"], float(tau)))
         if steps >= budget.env_steps:
             break
-    path = out_dir / "toy.json"
-    path.write_text(json.dumps({"tau": best[1]}))
+    path = out_dir / "toy.json"  # the seed too: distinct seeds must come from distinct checkpoints
+    path.write_text(json.dumps({"tau": best[1], "seed": seed}))
     return path
 
 
@@ -97,6 +97,8 @@ def test_local_sweep_trains_evaluates_submits_and_resumes(tmp_path):
     rows = {r.competitor: r for r in build_rows(store.episodes(), None, n_boot=200)}
     assert rows["Toy"].seeds == (0, 1) and rows["Toy"].budget == "smoke" and rows["Toy"].episodes == 100
     assert rows["Toy"].improvement_over_grd is not None
+    # the driver re-ran every cell (Toy from its cell's checkpoint), as `dcmarl submit --checkpoints` does
+    assert rows["Toy"].verification == rows["GRD"].verification == "replayed + re-run"
     snapshot = store.snapshot()
     again = run_sweep([TOY, "GRD"], ["SA1"], [0, 1], "smoke", **kw)  # resumable: nothing reruns
     assert {o.status for o in again} == {"skipped"}

@@ -288,3 +288,194 @@ def test_config_refusals() -> None:
         4096,
         "sparse",
     )
+
+
+# ------------------------------------------------------------------------------------ env options
+TODAY = {
+    "shared": {
+        "time_params": "type", "times": (4.0, 6.0, 8.0), "use_masks": True, "hidden": (128, 128),
+        "lr": 0.0003, "gamma": 0.999, "gae_lambda": 0.95, "clip": 0.2, "ent_coef": 0.01, "vf_coef": 0.5,
+        "max_grad_norm": 0.5, "norm_obs": True, "norm_adv": True, "reward": "sparse", "reward_scale": 1000.0,
+        "eval_deployments": 20,
+    },
+    "cpu": {"num_envs": 32, "n_steps": 16, "n_epochs": 10, "minibatch_size": 256, "total_steps": 40_000,
+            "eval_every": 5_000, "checkpoint_every": 10_000},
+    "paper": {"num_envs": 256, "n_steps": 64, "n_epochs": 4, "minibatch_size": 4096, "total_steps": 8_000_000,
+              "eval_every": 100_000, "checkpoint_every": 500_000},
+}  # fmt: skip
+"""HPPO's and PPO-Mask's ``cpu`` and ``paper`` configs before the env options existed (main at
+7ecb25d): the cells and paper runs in progress use these, so the options must not change them."""
+
+
+@pytest.mark.parametrize("name", NAMES)
+@pytest.mark.parametrize("budget", ["cpu", "paper"])
+def test_the_defaults_of_hppo_and_ppo_mask_are_todays(name: str, budget: str) -> None:
+    cfg = budget_config(budget, TODAY[budget]["total_steps"], name).to_dict()
+    want = {**TODAY["shared"], **TODAY[budget], "actions": "hybrid" if name == "HPPO" else "discrete"}
+    assert {k: cfg[k] for k in want} == want
+    options = {
+        "rate_init": 0.0,
+        "rate_step": 1.0,
+        "observation": "spec",
+        "train_distribution": "split",
+        "generator_deployments": 4000,
+    }
+    assert {k: cfg[k] for k in options} == options  # the options' defaults change nothing
+
+
+def test_option_fields_and_the_rate_rewards_scale() -> None:
+    cfg = budget_config("smoke", 2000, "HPPO", reward="rate", observation="relative")
+    assert (cfg.reward, cfg.observation, cfg.reward_scale) == ("rate", "relative", 1.0)
+    assert budget_config("smoke", 2000, "HPPO", reward="rate", reward_scale=5.0).reward_scale == 5.0
+    assert competitor_config("PPO-Mask", reward="rate").reward_scale == 1.0
+    assert budget_config("smoke", 2000, "HPPO", reward="paper").reward_scale == 1000.0
+    for field, value, match in (
+        ("reward", "dense", r"reward \('dense'\) must be one of \['paper', 'sparse', 'rate'\]"),
+        ("observation", "polar", r"observation \('polar'\) must be one of \['spec', 'relative'\]"),
+        (
+            "train_distribution",
+            "test",
+            r"train_distribution \('test'\) must be one of \['split', 'generator'\]",
+        ),
+        ("rate_init", -0.1, r"rate_init \(-0.1\) must be a finite number >= 0"),
+        ("rate_step", 0.0, r"rate_step \(0.0\) must be in \(0, 1\]"),
+        ("generator_deployments", 0, r"generator_deployments \(0\) must be a positive integer"),
+    ):
+        with pytest.raises(ConfigError, match=match):
+            PPOConfig(**{field: value})
+
+
+def _options(**extra):
+    return dict(
+        reward="rate",
+        observation="relative",
+        train_distribution="generator",
+        generator_deployments=40,
+        **extra,
+    )
+
+
+def test_a_rate_run_updates_rho_dinkelbachs_way(tmp_path) -> None:
+    """rate_step 1: after every rollout in which episodes ended, rho is their mean objective (logged
+    beside it); the vector env steps with it; the run trains on generator deployments and evaluates
+    on the held-out train ones, on the relative observation."""
+    cfg = tiny("HPPO", 400, **_options())
+    run = PPORun("HPPO", "SA1", cfg, 0, tmp_path)
+    assert run.venv.observation == "relative" and run.obs_dim == 16 + 50 + 12 + 3 + 12
+    assert run.venv.deployments[0].id == "SA1/generator/0000000" and len(run.venv.deployments) == 40
+    assert [d.id for d in run.eval_deps] == [f"SA1/train/{k:03d}" for k in range(97, 100)]
+    seen = []
+    original = PPORun.update_rate
+
+    def spy(self, objectives):
+        rho = original(self, objectives)
+        assert self.venv.rate == rho
+        seen.append((rho, float(np.concatenate(objectives).mean()) if objectives else None))
+        return rho
+
+    PPORun.update_rate = spy
+    try:
+        run.train()
+    finally:
+        PPORun.update_rate = original
+    assert len(seen) == 7 and all(rho == mean for rho, mean in seen if mean is not None)
+    assert any(rho > 0 for rho, _ in seen), "no episode of 400 steps on SA1 succeeded"
+    rows = {(r[0], r[1]): float(r[2]) for r in csv.reader(open(tmp_path / "metrics.csv")) if r[0] != "step"}
+    logged = [(s, v) for (s, k), v in rows.items() if k == "charts/rate"]
+    assert [v for _, v in logged] == [rho for rho, _ in seen]
+    assert all(rows[(s, "charts/objective")] == v for s, v in logged if (s, "charts/objective") in rows)
+
+
+def test_resume_repeats_a_run_with_the_options(tmp_path, monkeypatch) -> None:
+    """rho and the rate reward's per-episode sums are part of the checkpoint: an interrupted run with
+    the options resumes exactly."""
+    cfg = tiny("HPPO", **_options())
+    PPORun("HPPO", "SA1", cfg, 5, tmp_path / "a").train()
+    calls = []
+    original = PPORun.checkpoint
+
+    def interrupted(self) -> None:
+        original(self)
+        calls.append(1)
+        if len(calls) == 2:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(PPORun, "checkpoint", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        PPORun("HPPO", "SA1", cfg, 5, tmp_path / "b").train()
+    monkeypatch.setattr(PPORun, "checkpoint", original)
+    PPORun("HPPO", "SA1", cfg, 5, tmp_path / "b").train(resume=True)
+    from baselines.common.checkpoint import load_checkpoint
+
+    for file, kind in (("final.pt", POLICY_KIND), ("checkpoint.pt", RUN_KIND)):
+        a, b = (load_checkpoint(tmp_path / d / file, (kind,)) for d in "ab")
+        assert _same(a, b), file
+    assert load_checkpoint(tmp_path / "a" / "checkpoint.pt", (RUN_KIND,))["counters"]["rate"] > 0
+
+
+def test_a_checkpoint_from_before_the_options_resumes(tmp_path) -> None:
+    """A run checkpoint whose config lacks the new fields (written before they existed) is the same
+    config, so it resumes; a real difference is still refused."""
+    from baselines.common.checkpoint import load_checkpoint, save_checkpoint
+    from drone_charger_marl.errors import CheckpointError
+
+    cfg = tiny("HPPO", 200)
+    PPORun("HPPO", "SA1", tiny("HPPO", 100), 0, tmp_path).train()
+    path = tmp_path / "checkpoint.pt"
+    saved = load_checkpoint(path, (RUN_KIND,))
+    for field in ("observation", "train_distribution", "generator_deployments", "rate_init", "rate_step"):
+        del saved["config"][field]
+    saved["config"]["total_steps"] = 200
+    del saved["collector"]["env"]["sim"]["paid"]
+    save_checkpoint(path, RUN_KIND, saved)
+    PPORun("HPPO", "SA1", cfg, 0, tmp_path).train(resume=True)
+    assert load_checkpoint(path, (RUN_KIND,))["counters"]["steps"] == 200
+    with pytest.raises(CheckpointError, match="config"):
+        PPORun("HPPO", "SA1", tiny("HPPO", 200, observation="relative"), 0, tmp_path).train(resume=True)
+
+
+def test_dcmarl_train_with_the_options_and_a_submission_that_records_them(tmp_path, capsys) -> None:
+    """``dcmarl train HPPO --set reward=rate --set observation=relative --set train_distribution=generator``,
+    then ``evaluate``: the policy plays on the relative observation, observation-only, and the
+    submission's top-level ``env`` / ``train_distribution`` say what it was trained with; the
+    referee accepts it. A default run records ``{"reward": "sparse"}`` and ``split``."""
+    from drone_charger_marl.options import training_record
+    from leaderboard.cli import main
+    from leaderboard.evaluation import evaluate
+    from leaderboard.verify import verify_submission
+
+    sets = ["reward=rate", "observation=relative", "train_distribution=generator", "generator_deployments=30"]
+    argv = [
+        "train",
+        "HPPO",
+        "--scenario",
+        "SA1",
+        "--budget",
+        "smoke",
+        "--out",
+        str(tmp_path / "run"),
+        "--no-progress",
+    ]
+    assert main(argv + [x for s in sets for x in ("--set", s)]) == 0
+    policy_path = str(tmp_path / "run" / "policy.pt")
+    comp = get_competitor("HPPO")
+    assert training_record(comp.make_policy("SA1", policy_path)) == {
+        "env": {"reward": "rate", "observation": "relative"},
+        "train_distribution": "generator",
+    }
+    sub = evaluate(comp, ["SA1"], checkpoint=policy_path, budget="smoke", progress=False)
+    assert (
+        sub["env"] == {"reward": "rate", "observation": "relative"}
+        and sub["train_distribution"] == "generator"
+    )
+    assert verify_submission(sub).episodes
+    default = PPORun("PPO-Mask", "SA1", tiny("PPO-Mask", 100), 0, tmp_path / "default").train()
+    sub = evaluate(
+        get_competitor("PPO-Mask"), ["SA1"], checkpoint=str(default), budget="smoke", progress=False
+    )
+    assert (sub["env"], sub["train_distribution"]) == ({"reward": "sparse"}, "split")
+    from drone_charger_marl.env import DroneChargerParallelEnv
+
+    d = load_deployments("SA1", "test")[0]
+    with pytest.raises(ConfigError, match="observation"):
+        run_episode(comp.make_policy("SA1", policy_path), d, env=DroneChargerParallelEnv(deployment=d))

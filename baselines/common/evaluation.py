@@ -14,9 +14,12 @@ JointAct = Callable[[np.ndarray, np.ndarray], tuple[int, np.ndarray]]
 """(observation, joint action mask) -> (a_dis, array([a_con])), deterministic."""
 
 
-def evaluate_objective(act: JointAct, deployments: Sequence[Deployment]) -> dict[str, float]:
-    """One greedy episode per deployment; mean objective, success rate, mean return, under ``eval/``."""
-    env = JointEnv(deployments=list(deployments))
+def evaluate_objective(
+    act: JointAct, deployments: Sequence[Deployment], observation: str = "spec"
+) -> dict[str, float]:
+    """One greedy episode per deployment; mean objective, success rate, mean return, under ``eval/``.
+    ``observation``: the env option the policy acts on (``"spec"`` or ``"relative"``)."""
+    env = JointEnv(deployments=list(deployments), observation=observation)
     objectives, successes, returns = [], [], []
     for d in deployments:
         obs, info = env.reset(options={"deployment": d})

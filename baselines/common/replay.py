@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from baselines.common import validate
 from drone_charger_marl.errors import CheckpointError, ConfigError
 
 FIELDS = ("obs", "action", "reward", "next_obs", "done")
@@ -20,8 +21,7 @@ class ReplayBuffer:
     """
 
     def __init__(self, capacity: int, obs_dim: int, action_dim: int) -> None:
-        if isinstance(capacity, bool) or not isinstance(capacity, int) or capacity <= 0:
-            raise ConfigError(f"capacity ({capacity!r}) must be a positive integer.")
+        validate.positive_int("capacity", capacity)
         self.capacity = capacity
         self.obs = np.zeros((capacity, obs_dim), dtype=np.float32)
         self.action = np.zeros((capacity, action_dim), dtype=np.float32)
@@ -45,6 +45,24 @@ class ReplayBuffer:
         self.done[i, 0] = float(done)
         self.pos = (i + 1) % self.capacity
         self.size = min(self.size + 1, self.capacity)
+
+    def add_batch(
+        self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, next_obs: np.ndarray, done: np.ndarray
+    ) -> None:
+        """B transitions at once (rows in order, as B calls of ``add``): one vector-env step."""
+        b = len(reward)
+        if b > self.capacity:
+            raise ConfigError(
+                f"a batch of {b} transitions does not fit a replay of capacity {self.capacity}."
+            )
+        idx = (self.pos + np.arange(b)) % self.capacity
+        self.obs[idx] = obs
+        self.action[idx] = action
+        self.reward[idx, 0] = reward
+        self.next_obs[idx] = next_obs
+        self.done[idx, 0] = done
+        self.pos = int((self.pos + b) % self.capacity)
+        self.size = min(self.size + b, self.capacity)
 
     def sample(
         self, batch_size: int, rng: np.random.Generator, device: torch.device

@@ -19,8 +19,8 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
+from baselines.common import validate
 from baselines.common.networks import TwinCritic
-from drone_charger_marl.errors import ConfigError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -43,21 +43,9 @@ class TD3Hyperparameters:
     """That noise is clipped to [-clip, clip] before it is added."""
 
     def __post_init__(self) -> None:
-        for name in ("actor_lr", "critic_lr", "tau"):
-            value = getattr(self, name)
-            if not 0 < value <= 1:
-                raise ConfigError(f"{name} ({value!r}) must be in (0, 1].")
-        if not 0 < self.gamma <= 1:
-            raise ConfigError(f"gamma ({self.gamma!r}) must be in (0, 1].")
-        if (
-            isinstance(self.policy_delay, bool)
-            or not isinstance(self.policy_delay, int)
-            or self.policy_delay < 1
-        ):
-            raise ConfigError(f"policy_delay ({self.policy_delay!r}) must be an integer >= 1.")
-        for name in ("target_noise", "target_noise_clip"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
+        validate.fields(self, ("actor_lr", "critic_lr", "tau", "gamma"), validate.unit_interval)
+        validate.int_at_least("policy_delay", self.policy_delay, 1)
+        validate.fields(self, ("target_noise", "target_noise_clip"), validate.non_negative)
 
 
 class TD3:

@@ -116,6 +116,49 @@ class HyARAgent:
         stored = np.concatenate([v, [k, u]]).astype(np.float32)
         return (k, np.array([self.times.to_time(k, u)], dtype=np.float32)), stored
 
+    @torch.no_grad()
+    def decode_batch(
+        self, obs: np.ndarray, v: np.ndarray, masks: np.ndarray | None
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """``decode`` for B states and latent outputs: (B,) k and (B,) u, one forward pass."""
+        lat = self.to_latent(torch.as_tensor(v, dtype=torch.float32, device=self.device))
+        e, z = lat[:, : self.cfg.embed_dim], lat[:, self.cfg.embed_dim :]
+        codes = self.vae.codes()
+        dist = ((codes[None, :, :] - e[:, None, :]) ** 2).sum(-1)
+        if self.cfg.use_masks and masks is not None:
+            allowed = torch.as_tensor(np.asarray(masks, dtype=bool), device=self.device)
+            allowed = allowed | ~allowed.any(dim=1, keepdim=True)  # a row that allows none: every action
+            dist = torch.where(allowed, dist, torch.inf)
+        k = dist.argmin(dim=1)
+        s = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
+        u, _ = self.vae.decode(s, codes[k], z)
+        return k.cpu().numpy(), u[:, 0].cpu().numpy()
+
+    def explore_batch(
+        self, obs: np.ndarray, masks: np.ndarray
+    ) -> tuple[tuple[np.ndarray, np.ndarray], np.ndarray]:
+        """``explore`` in B envs at once (the vector env): ((B,) k, (B, 1) times), (B, store_dim) rows."""
+        rng, b = self.gens.numpy, len(obs)
+        if not self.pretrained:  # warm-up: uniform over each env's allowed joint actions, u uniform
+            allowed = np.asarray(masks, dtype=bool)
+            allowed |= ~allowed.any(axis=1, keepdims=True)
+            counts = allowed.sum(axis=1)
+            pick = np.minimum((rng.random(b) * counts).astype(np.int64), counts - 1)
+            k = (np.cumsum(allowed, axis=1) > pick[:, None]).argmax(axis=1)  # the pick-th allowed one
+            u = rng.uniform(-1.0, 1.0, size=b)
+            v = np.zeros((b, self.cfg.action_dim), dtype=np.float32)
+        else:
+            v = self._actors(obs) + rng.normal(0.0, self.cfg.exploration_noise, (b, self.cfg.action_dim))
+            v = np.clip(v, -1.0, 1.0).astype(np.float32)
+            k, u = self.decode_batch(obs, v, masks)
+        stored = np.concatenate([v, k[:, None], np.asarray(u, dtype=np.float64)[:, None]], axis=1)
+        times = self.times.to_times(k, u).astype(np.float32)[:, None]
+        return (k.astype(np.int64), times), stored.astype(np.float32)
+
+    @torch.no_grad()
+    def _actors(self, obs: np.ndarray) -> np.ndarray:
+        return self.td3.actor(torch.as_tensor(obs, dtype=torch.float32, device=self.device)).cpu().numpy()
+
     def greedy(self, obs: np.ndarray, mask: np.ndarray) -> tuple[int, np.ndarray]:
         k, u = self.decode(obs, self._actor(obs), mask)
         return k, np.array([self.times.to_time(k, u)], dtype=np.float32)

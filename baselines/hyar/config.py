@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from baselines.common import validate
 from baselines.common.budget import config_for_budget
 from drone_charger_marl.errors import ConfigError
 
@@ -22,6 +23,9 @@ _POSITIVE_INTS = (
     "eval_deployments",
     "checkpoint_every",
     "bounds_samples",
+    "num_envs",
+    "train_freq",
+    "gradient_steps",
 )
 _NON_NEGATIVE_INTS = ("pretrain_steps", "repr_steps")
 
@@ -89,34 +93,26 @@ class HyARConfig:
     eval_deployments: int = 20
     """The last this many train deployments are held out for evaluation."""
     checkpoint_every: int = 5_000
-    """Checkpoint between episodes after every this many steps."""
+    """Checkpoint after every this many steps (between episodes with one env)."""
     reward: str = "paper"
     """Training reward of the env (``paper`` | ``sparse``)."""
+    num_envs: int = 1
+    """Envs collected from at once: 1 is one ``JointEnv``; N > 1 a ``JointVectorEnv`` of N envs."""
+    train_freq: int = 1
+    """A round of updates after every this many steps of the (vector) env, i.e. every
+    ``train_freq * num_envs`` env steps (SB3's ``train_freq``)."""
+    gradient_steps: int = 1
+    """Updates per round (SB3's ``gradient_steps``); the defaults are one update per env step."""
 
     def __post_init__(self) -> None:
-        for name in _POSITIVE_INTS + _NON_NEGATIVE_INTS:
-            value, low = getattr(self, name), 0 if name in _NON_NEGATIVE_INTS else 1
-            if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ConfigError(f"{name} ({value!r}) must be an integer >= {low}.")
-        for name in ("hidden", "vae_hidden"):
-            value = getattr(self, name)
-            if (
-                not isinstance(value, tuple)
-                or not value
-                or not all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in value)
-            ):
-                raise ConfigError(f"{name} ({value!r}) must be a non-empty tuple of positive integers.")
-        for name in ("actor_lr", "critic_lr", "vae_lr", "gamma", "tau"):
-            if not 0 < getattr(self, name) <= 1:
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be in (0, 1].")
-        for name in ("exploration_noise", "target_noise", "target_noise_clip", "kl_weight", "dyn_weight"):
-            if getattr(self, name) < 0:
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be >= 0.")
-        if not 0 <= self.latent_percentile < 50:
-            raise ConfigError(f"latent_percentile ({self.latent_percentile!r}) must be in [0, 50).")
-        for name in ("relabel", "use_masks"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
+        validate.fields(self, _POSITIVE_INTS, validate.int_at_least, 1)
+        validate.fields(self, _NON_NEGATIVE_INTS, validate.int_at_least, 0)
+        validate.fields(self, ("hidden", "vae_hidden"), validate.widths)
+        validate.fields(self, ("actor_lr", "critic_lr", "vae_lr", "gamma", "tau"), validate.unit_interval)
+        names = ("exploration_noise", "target_noise", "target_noise_clip", "kl_weight", "dyn_weight")
+        validate.fields(self, names, validate.non_negative)
+        validate.percentile("latent_percentile", self.latent_percentile)
+        validate.fields(self, ("relabel", "use_masks"), validate.boolean)
         if self.warmup_steps < self.batch_size:
             raise ConfigError(
                 f"warmup_steps ({self.warmup_steps}) must be >= batch_size ({self.batch_size})."
@@ -161,6 +157,8 @@ BUDGET_LENGTHS: dict[str, dict[str, int]] = {
         "eval_deployments": 3,
     },
     "cpu": {},
+    # 16 envs, 2 updates per 16 env steps: 1/8 of the paper-style one update per env step
+    "1M": {"num_envs": 16, "gradient_steps": 2, "eval_every": 20_000, "checkpoint_every": 20_000},
     "paper": {"eval_every": 50_000, "checkpoint_every": 50_000},
 }
 """HyAR lengths per leaderboard budget (the env-step count comes from the budget)."""

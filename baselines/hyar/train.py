@@ -1,7 +1,8 @@
 """A HyAR training run on the shared off-policy loop (``baselines.common.loop``).
 
 Files in ``out_dir`` as for HaDMC: ``checkpoint.pt`` (the whole run: agent, replay, generators,
-loop counters and the env's deployment RNG, taken between episodes), ``policy.pt`` (best on
+loop counters and the env's deployment RNG, taken between episodes; with ``num_envs`` > 1 the
+vector env's whole state, taken between its steps), ``policy.pt`` (best on
 the held-out train deployments; what ``train`` returns), ``policy_last.pt``, ``metrics.csv`` +
 ``tb/``. A resumed run repeats the uninterrupted one exactly on CPU.
 """
@@ -106,6 +107,9 @@ def train(
         eval_every=cfg.eval_every,
         checkpoint_every=cfg.checkpoint_every,
         log_every=min(1000, cfg.eval_every),
+        train_freq=cfg.train_freq,
+        gradient_steps=cfg.gradient_steps,
+        num_envs=cfg.num_envs,
     )
 
     def save_run(loop_state: dict[str, Any]) -> None:

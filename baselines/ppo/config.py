@@ -4,6 +4,11 @@
 epochs of 4,096-sample minibatches); ``BUDGET_PRESETS`` holds what each leaderboard budget
 changes, and ``budget_config`` builds a run's config from a budget (``config_for_budget``).
 ``COMPETITORS`` is what makes HPPO and PPO-Mask two configurations of one core.
+
+Env options (any learner may use them; recorded in the submission, ``drone_charger_marl.options``):
+``reward`` (``sparse``, ``paper`` or ``rate``, with rho updated Dinkelbach's way from the rollouts'
+finished episodes), ``observation`` (``spec`` or ``relative``) and ``train_distribution`` (``split``
+or ``generator``). The defaults are HPPO's and PPO-Mask's as they were before these options.
 """
 
 from __future__ import annotations
@@ -12,12 +17,19 @@ import dataclasses
 from typing import Any
 
 from baselines.common.budget import config_for_budget
+from baselines.common.splits import GENERATOR_DEPLOYMENTS
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import ConfigError
+from drone_charger_marl.observation import OBSERVATIONS
+from drone_charger_marl.options import check_option
+from drone_charger_marl.reward import REWARD_KINDS, check_rate
 
 ACTIONS = ("hybrid", "discrete")
 TIME_PARAMS = ("type", "action")
-REWARDS = ("paper", "sparse")
+REWARDS = REWARD_KINDS
+RATE_REWARD_SCALE = 1.0
+"""``reward_scale`` that ``competitor_config`` / ``budget_config`` give ``reward="rate"`` unless it is
+set: the rate reward is in utility units already (a return is u(E) - rho t(E), at most 1)."""
 
 _POSITIVE_INTS = (
     "num_envs",
@@ -28,6 +40,7 @@ _POSITIVE_INTS = (
     "eval_every",
     "eval_deployments",
     "checkpoint_every",
+    "generator_deployments",
 )
 
 
@@ -78,10 +91,29 @@ class PPOConfig:
     """Normalise advantages per minibatch."""
     reward: str = "sparse"
     """The env's training reward option (``sparse``: the objective at the episode's end, 0 on failure;
-    ``paper``: SPEC 5's four cases). Any learner may use either; scoring is the objective always."""
+    ``paper``: SPEC 5's four cases; ``rate``: utility gained minus rho x time taken per stage, a
+    failed episode -1 in all, rho updated after each rollout, see ``rate_step``). Any learner may
+    use any; scoring is the objective always."""
     reward_scale: float = 1000.0
     """Learner-side reward normalisation: rewards are multiplied by this before GAE (the sparse
-    objective is about 1e-3; x1000 puts returns near 1). Not an env option."""
+    objective is about 1e-3; x1000 puts returns near 1). Not an env option. The builders give
+    ``reward="rate"`` ``RATE_REWARD_SCALE`` (1) unless this is set."""
+    rate_init: float = 0.0
+    """``reward="rate"``: rho of the first rollout (utility per time unit); 0 is Dinkelbach's start
+    (the first policies maximise utility, then time counts as the objective grows)."""
+    rate_step: float = 1.0
+    """``reward="rate"``: after each rollout in which episodes ended, rho <- (1 - rate_step) rho +
+    rate_step x (mean objective u/t of those episodes, 0 for a failure), in (0, 1]; 1 is Dinkelbach's
+    update (rho = the objective of the current policy)."""
+    observation: str = "spec"
+    """The env's observation option: ``spec`` (SPEC's vector) or ``relative`` (with flight times and
+    energy left to the next target and to each charging point, drone_charger_marl.observation)."""
+    train_distribution: str = "split"
+    """Training deployments: ``split`` (the scenario's standard train split minus the held-out ones)
+    or ``generator`` (``generator_deployments`` fresh ones from the scenario's generator, seeds disjoint
+    from the standard set's; baselines.common.splits). The held-out evaluation ones are the same."""
+    generator_deployments: int = GENERATOR_DEPLOYMENTS
+    """``train_distribution="generator"``: how many generator deployments the run trains on."""
     total_steps: int = 8_000_000
     """Env steps of training (from the budget)."""
     eval_every: int = 100_000
@@ -101,8 +133,16 @@ class PPOConfig:
             raise ConfigError(f"actions ({self.actions!r}) must be one of {list(ACTIONS)}.")
         if self.time_params not in TIME_PARAMS:
             raise ConfigError(f"time_params ({self.time_params!r}) must be one of {list(TIME_PARAMS)}.")
-        if self.reward not in REWARDS:
-            raise ConfigError(f"reward ({self.reward!r}) must be one of {list(REWARDS)}.")
+        check_option("reward", self.reward, REWARDS)
+        check_option("observation", self.observation, OBSERVATIONS)
+        check_option("train_distribution", self.train_distribution, C.TRAIN_DISTRIBUTIONS)
+        check_rate(self.rate_init, "rate_init")
+        if (
+            isinstance(self.rate_step, bool)
+            or not isinstance(self.rate_step, (int, float))
+            or not 0 < self.rate_step <= 1
+        ):
+            raise ConfigError(f"rate_step ({self.rate_step!r}) must be in (0, 1].")
         if (
             not isinstance(self.hidden, tuple)
             or not self.hidden
@@ -182,6 +222,7 @@ BUDGET_PRESETS: dict[str, dict[str, Any]] = {
         "eval_every": 5_000,
         "checkpoint_every": 10_000,
     },
+    "1M": {},
     "paper": {},
 }
 """Per leaderboard budget (the env-step count comes from the budget). ``paper`` (8e6): the class
@@ -190,11 +231,19 @@ rollouts (32 envs x 16) with 10 epochs of 256-sample minibatches: 79 rollouts an
 gradient steps, where paper-sized rollouts would give 3 rollouts and ~40 gradient steps."""
 
 
+def _reward_defaults(values: dict[str, Any]) -> dict[str, Any]:
+    """``values`` with ``reward_scale = RATE_REWARD_SCALE`` when they ask for ``reward="rate"`` and
+    set no scale (the default scale, 1000, is the sparse objective's)."""
+    if values.get("reward") == "rate" and "reward_scale" not in values:
+        return {**values, "reward_scale": RATE_REWARD_SCALE}
+    return values
+
+
 def competitor_config(name: str, **values: Any) -> PPOConfig:
     """``PPOConfig`` of competitor ``name`` (HPPO / PPO-Mask) with ``values`` set."""
     if name not in COMPETITORS:
         raise ConfigError(f"PPO competitor ({name!r}) is not one of {list(COMPETITORS)}.")
-    return PPOConfig(**{**COMPETITORS[name], **values})
+    return PPOConfig(**{**COMPETITORS[name], **_reward_defaults(values)})
 
 
 def budget_config(budget: str, env_steps: int, name: str = "HPPO", **overrides: Any) -> PPOConfig:
@@ -212,5 +261,5 @@ def budget_config(budget: str, env_steps: int, name: str = "HPPO", **overrides: 
         PPOConfig,
         {"total_steps": ("env_steps", env_steps)},
         {**COMPETITORS[name], **BUDGET_PRESETS[budget]},
-        overrides,
+        _reward_defaults(dict(overrides)),
     )

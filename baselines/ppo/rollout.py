@@ -183,8 +183,13 @@ class Collector:
             env = self.venv
         else:  # the budget's last row: only the first `width` envs step (see the module docstring)
             env = JointVectorEnv(
-                num_envs=width, deployments=self.venv.deployments, reward_config=self.venv.sim.reward_cfg
+                num_envs=width,
+                deployments=self.venv.deployments,
+                reward_config=self.venv.sim.reward_cfg,
+                observation=self.venv.observation,
             )
+            if env.sim.reward_cfg.kind == "rate":
+                env.set_rate(self.venv.rate)
             env.load_state_dict(self.venv.state_dict(range(width)))
             a_dis, times = a_dis[:width], times[:width]
         obs, reward, term, trunc, info = env.step((a_dis, times))

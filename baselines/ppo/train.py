@@ -9,6 +9,12 @@ resumed run repeats the uninterrupted one exactly (on CPU).
 
 Budget: every rollout is ``num_envs x n_steps`` env steps except the last, which is cut (fewer
 rows, and a last row of only the envs still needed) so that the run takes exactly ``total_steps``.
+
+Env options: the vector env is built with the config's ``reward``, ``observation`` and training
+deployments (``train_distribution``, ``baselines.common.splits``); the held-out evaluation uses the
+same observation. With ``reward="rate"``, rho starts at ``rate_init`` and after each rollout in
+which episodes ended becomes ``(1 - rate_step) rho + rate_step x`` their mean objective (Dinkelbach's
+update for ``rate_step = 1``); it is logged as ``charts/rate`` and saved in the checkpoint.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ import pathlib
 import time
 from typing import Any
 
+import numpy as np
 from tqdm.auto import tqdm
 
 from baselines.common.checkpoint import load_checkpoint, remove_stale_temporaries, save_checkpoint
@@ -32,6 +39,7 @@ from baselines.ppo.config import PPOConfig
 from baselines.ppo.networks import ActionLayout
 from baselines.ppo.rollout import Collector, RolloutBuffer
 from drone_charger_marl.errors import CheckpointError, ConfigError
+from drone_charger_marl.reward import RewardConfig
 from drone_charger_marl.standard_set import check_scenario
 from drone_charger_marl.vector import JointVectorEnv
 
@@ -58,8 +66,15 @@ class PPORun:
         self.name, self.scenario, self.cfg, self.seed = name, check_scenario(scenario), cfg, seed
         self.out_dir = pathlib.Path(out_dir)
         self.device = select_device("cpu" if device == "auto" else device)
-        train_deps, self.eval_deps = train_eval_split(self.scenario, cfg.eval_deployments)
-        self.venv = JointVectorEnv(num_envs=cfg.num_envs, deployments=train_deps, reward=cfg.reward)
+        train_deps, self.eval_deps = train_eval_split(
+            self.scenario, cfg.eval_deployments, cfg.train_distribution, cfg.generator_deployments
+        )
+        self.venv = JointVectorEnv(
+            num_envs=cfg.num_envs,
+            deployments=train_deps,
+            reward_config=RewardConfig(kind=cfg.reward, rate=cfg.rate_init),
+            observation=cfg.observation,
+        )
         self.m = self.venv.m
         self.obs_dim = int(self.venv.single_observation_space.shape[0])
         self.layout = ActionLayout.from_config(cfg, self.m, train_deps[0].params)
@@ -76,6 +91,8 @@ class PPORun:
             "next_checkpoint": cfg.checkpoint_every,
             "last_eval": -1,
         }
+        if cfg.reward == "rate":
+            self.counters["rate"] = float(cfg.rate_init)
         self.logger: RunLogger | None = None
 
     @property
@@ -89,7 +106,7 @@ class PPORun:
 
     def evaluate(self) -> dict[str, float]:
         c = self.counters
-        scalars = evaluate_objective(self.greedy, self.eval_deps)
+        scalars = evaluate_objective(self.greedy, self.eval_deps, observation=self.cfg.observation)
         self.logger.log(c["steps"], scalars)
         c["last_eval"] = c["steps"]
         if scalars["eval/objective"] > c["best_objective"]:
@@ -137,7 +154,12 @@ class PPORun:
         if not path.exists():
             return False
         saved = load_checkpoint(path, (RUN_KIND,))
-        theirs = (saved.get("competitor"), saved.get("scenario"), saved.get("seed"), saved.get("config"))
+        theirs = (
+            saved.get("competitor"),
+            saved.get("scenario"),
+            saved.get("seed"),
+            _config(saved.get("config")),
+        )
         if theirs != (self.name, self.scenario, self.seed, self.cfg.to_dict()):
             raise CheckpointError(
                 f"checkpoint {str(path)!r} is {theirs[0]} on {theirs[1]}, seed {theirs[2]}, config {theirs[3]}; "
@@ -150,6 +172,8 @@ class PPORun:
         except (KeyError, RuntimeError, ValueError, ConfigError) as e:
             raise CheckpointError(f"checkpoint {str(path)!r} does not fit this run: {e}") from e
         self.counters.update(saved["counters"])
+        if "rate" in self.counters:
+            self.venv.set_rate(self.counters["rate"])
         return True
 
     # ------------------------------------------------------------------------------ the run
@@ -168,8 +192,20 @@ class PPORun:
         c["steps"] += taken
         c["updates"] += 1
         scalars = {**episodes.scalars(), **losses}
+        if "rate" in c:
+            scalars["charts/rate"] = self.update_rate(episodes.objectives)
         c["episodes"] += int(scalars["charts/episodes"])
         return taken, scalars, {"collect": t1 - t0, "update": t2 - t1}
+
+    def update_rate(self, objectives: list[Any]) -> float:
+        """Dinkelbach's step for ``reward="rate"``: rho moves ``rate_step`` of the way to the mean
+        objective of the episodes that ended in the rollout (unchanged when none did); the new rho."""
+        c = self.counters
+        if objectives:
+            mean = float(np.concatenate(objectives).mean())
+            c["rate"] = (1.0 - self.cfg.rate_step) * c["rate"] + self.cfg.rate_step * mean
+            self.venv.set_rate(c["rate"])
+        return c["rate"]
 
     def train(self, resume: bool = False, progress: bool = False) -> pathlib.Path:
         """Train to ``cfg.total_steps`` (continuing ``out_dir``'s checkpoint if ``resume``); the policy path."""
@@ -211,6 +247,15 @@ class PPORun:
         finally:
             self.logger.close()
         return f["policy"]
+
+
+def _config(saved: Any) -> Any:
+    """A checkpoint's config with the fields added since it was written at their defaults (so a run
+    started before a new option resumes), or the raw value when it is not a config."""
+    try:
+        return PPOConfig.from_dict(saved).to_dict()
+    except (ConfigError, TypeError, AttributeError):
+        return saved
 
 
 def train(
