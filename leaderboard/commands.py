@@ -47,7 +47,7 @@ def add_submit(p: argparse.ArgumentParser) -> None:
         default=None,
         help="folder holding the checkpoint files of learned submissions (any names, subfolders too: "
         "each scenario's file is the one whose sha256 the submission's 'checkpoints' gives); the policy "
-        "is re-run from it and must reproduce every trace (default: learned ones are replayed only)",
+        "is re-run from it and must reproduce every trace (required for a registered learned name; default: none, so only unregistered learned names are accepted)",
     )
     p.add_argument(
         "--replace",

@@ -172,7 +172,7 @@ def own_checkpoint_files(sub: Mapping[str, Any]) -> dict[str, pathlib.Path] | No
     """sha256 -> file of the checkpoints an ``evaluate`` run on this machine named in ``sub``'s
     results (their ``checkpoint`` paths): what a sweep or ``benchmark``, which evaluated it
     themselves, re-run it from. None unless every sha256 of ``sub["checkpoints"]`` is among them
-    (a file moved or rewritten since): the submission is then replayed only."""
+    (a file moved or rewritten since): a registered learned submission is then refused."""
     wanted = sub.get("checkpoints")
     if not isinstance(wanted, dict) or not wanted:
         return None
@@ -207,13 +207,19 @@ def rerun_registered(
     A heuristic or oracle is re-run on the submission's deployments with its seed (at its
     registered version); a learned competitor is re-run from the files of ``checkpoint_files``
     (sha256 -> path, e.g. ``checkpoint_index(DIR)``) whose sha256 the submission's ``checkpoints``
-    gives per scenario, and is returned unchanged (``REPLAYED``) when ``checkpoint_files`` is None.
+    gives per scenario, and is refused without ``checkpoint_files``.
     Every trace must equal the re-run's (``verify.check_rerun``). An unregistered name is returned
     unchanged: there is nothing to re-run.
     """
     competitor = registered.get(verified.competitor)
-    if competitor is None or (competitor.is_learned and checkpoint_files is None):
+    if competitor is None:
         return verified
+    if competitor.is_learned and checkpoint_files is None:
+        raise SubmissionError(
+            f"competitor {verified.competitor!r} is a registered learned competitor: its submissions are "
+            "accepted only if re-running it from their checkpoints reproduces every trace (SPEC 8, "
+            "amendment v1.1); pass the checkpoint files: `dcmarl submit FILE --checkpoints DIR`."
+        )
     if verified.version != competitor.version:
         raise SubmissionError(
             f"submission field 'version' ({_safe_repr(verified.version)}) is not that of the registered "

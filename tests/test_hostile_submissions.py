@@ -788,10 +788,13 @@ def test_hostile_submission_is_refused(case, base_text, db, tmp_path, capsys):
     assert any(e in err for e in ((expect,) if isinstance(expect, str) else expect)), err
 
 
-def test_the_unmutated_learned_file_is_accepted(learned_text, db, tmp_path, capsys):
+def test_the_unmutated_learned_file_is_accepted(learned_text, reference, db, tmp_path, capsys):
     path = _write(tmp_path, learned_text)
-    assert main(["submit", str(path), "--db", str(db)]) == 0
-    assert "replayed" in capsys.readouterr().out
+    ckdir = tmp_path / "ck"
+    ckdir.mkdir()
+    shutil.copy(reference, ckdir / "SA1.pt")
+    assert main(["submit", str(path), "--db", str(db), "--checkpoints", str(ckdir)]) == 0
+    assert "replayed + re-run" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("case", list(LEARNED))

@@ -193,7 +193,9 @@ def test_evaluate_learned_from_checkpoint_then_submit(tmp_path, toy_registered, 
     sub = json.loads(out.read_text())
     assert sub["kind"] == "learned" and sub["budget"] == "smoke"
     assert sub["results"][1]["checkpoint"] == str(tmp_path / "SR1" / "toy.json")
-    assert main(["submit", str(out), "--db", db]) == 0
+    assert main(["submit", str(out), "--db", db]) == 2  # a registered learned name must be re-run
+    assert "--checkpoints DIR" in capsys.readouterr().err
+    assert main(["submit", str(out), "--db", db, "--checkpoints", str(tmp_path)]) == 0
     assert main(["evaluate", "Toy", "--scenario", "SA1", "--out", str(tmp_path / "x.json")]) == 2
     err = capsys.readouterr().err
     assert "no reference checkpoint shipped for scenario 'SA1'" in err and "Traceback" not in err

@@ -164,7 +164,7 @@ def test_evaluate_writes_the_sha256_of_the_reference_checkpoint(hadmc, reference
     assert "checkpoints" not in evaluate("GRD", [SCENARIO], progress=False)
 
 
-def test_empty_traces_with_a_fake_sha_are_replayed_only_or_refused(hadmc, reference, db, tmp_path, capsys):
+def test_empty_traces_with_a_fake_sha_are_refused(hadmc, reference, db, tmp_path, capsys):
     fake = _empty_traces(hadmc)
     fake["checkpoints"] = {SCENARIO: "0" * 64}
     path = _write(fake, tmp_path / "fake.json")
@@ -178,10 +178,9 @@ def test_empty_traces_with_a_fake_sha_are_replayed_only_or_refused(hadmc, refere
     err = refused(["submit", _write(fake, tmp_path / "fake2.json"), "--checkpoints", str(ckdir)], db, capsys)
     assert "not what re-running HaDMC 2.0 from the submitted checkpoints gives" in err
     assert "the submission has 0 stages, the re-run 33" in err
-    # without --checkpoints nothing can be re-run: accepted, and marked replayed only
-    out = accepted(["submit", path], db, capsys)
-    assert f"50 episodes {REPLAYED}," in out
-    assert rows_by_name(db)["HaDMC"].verification == REPLAYED
+    # without --checkpoints nothing can be re-run: a registered learned name is refused (SPEC 8 v1.1)
+    err = refused(["submit", path], db, capsys)
+    assert "registered learned competitor" in err and "--checkpoints DIR" in err
 
 
 def test_checkpoints_dir_with_the_right_checkpoint_is_replayed_and_re_run(
@@ -248,13 +247,13 @@ def test_one_checkpoint_submitted_as_two_seeds_is_refused(hadmc, reference, db, 
     shutil.copy(reference, ckdir / "SA1.pt")
     accepted(["submit", _write(hadmc, tmp_path / "s0.json"), "--checkpoints", str(ckdir)], db, capsys)
     seed1 = _write(dict(copy.deepcopy(hadmc), seed=1), tmp_path / "s1.json")
-    for extra in ([], ["--checkpoints", str(ckdir)], ["--replace"]):
+    for extra in (["--checkpoints", str(ckdir)], ["--checkpoints", str(ckdir), "--replace"]):
         err = refused(["submit", seed1, *extra], db, capsys)
         assert "the SA1 checkpoint (sha256 " in err and "HaDMC 2.0 (budget cpu, seed 0)" in err
         assert "distinct seeds must come from distinct checkpoints" in err
     # under another version or budget of the same competitor too
     other_budget = _write(dict(copy.deepcopy(hadmc), seed=2, budget="smoke"), tmp_path / "s2.json")
-    assert "the SA1 checkpoint" in refused(["submit", other_budget], db, capsys)
+    assert "the SA1 checkpoint" in refused(["submit", other_budget, "--checkpoints", str(ckdir)], db, capsys)
 
 
 def test_identical_traces_of_an_unregistered_learned_name_under_two_seeds_are_refused(
@@ -310,10 +309,12 @@ def test_a_registered_heuristic_cell_is_replaced_only_by_its_own_rerun(grd, db, 
 @pytest.mark.parametrize("fmt", FORMATS)
 def test_every_board_marks_replayed_and_re_run_rows(hadmc, opt, db, tmp_path, capsys, fmt):
     accepted(["submit", _write(opt, tmp_path / "opt.json")], db, capsys)
-    accepted(["submit", _write(hadmc, tmp_path / "h.json")], db, capsys)  # no --checkpoints: replayed
+    probe = _as(hadmc, "Probe-1")  # an unregistered learned name: nothing to re-run, replayed only
+    del probe["checkpoints"]
+    accepted(["submit", _write(probe, tmp_path / "h.json")], db, capsys)
     rows = build_rows(Store(db).episodes(), None, n_boot=50)
     out = render(rows, fmt)
-    want = {"GRD": RERUN, "OPT": RERUN, "HaDMC": REPLAYED}
+    want = {"GRD": RERUN, "OPT": RERUN, "Probe-1": REPLAYED}
     if fmt == "rich":
         from rich.console import Console
 
@@ -342,20 +343,19 @@ def test_every_board_marks_replayed_and_re_run_rows(hadmc, opt, db, tmp_path, ca
     assert RERUN in "".join(json.loads(render(rows, "json"))["notes"])
 
 
-def test_a_replayed_only_file_never_changes_the_re_run_row(hadmc, reference, db, tmp_path, capsys):
-    """Empty traces under HaDMC (seed 1, a fake sha) are accepted as replayed only, and get a row of
-    their own: the re-run row keeps its seeds and its score."""
+def test_an_impersonating_file_never_changes_the_re_run_row(hadmc, opt, reference, db, tmp_path, capsys):
+    """OPT's traces, or empty ones, under HaDMC (seed 1, a fake sha) are refused without and with
+    --checkpoints; the re-run row keeps its seeds and its score."""
     ckdir = tmp_path / "ck"
     ckdir.mkdir()
     shutil.copy(reference, ckdir / "SA1.pt")
     accepted(["submit", _write(hadmc, tmp_path / "s0.json"), "--checkpoints", str(ckdir)], db, capsys)
     before = rows_by_name(db)["HaDMC"]
-    replayed_only = _empty_traces(dict(copy.deepcopy(hadmc), seed=1))
-    replayed_only["checkpoints"] = {SCENARIO: "2" * 64}
-    accepted(["submit", _write(replayed_only, tmp_path / "s1.json")], db, capsys)
+    for fake in (_empty_traces(dict(copy.deepcopy(hadmc), seed=1)), _as(opt, "HaDMC", seed=1, budget="cpu")):
+        fake["checkpoints"] = {SCENARIO: "2" * 64}
+        path = _write(fake, tmp_path / "fake.json")
+        refused(["submit", path], db, capsys)
+        refused(["submit", path, "--checkpoints", str(ckdir)], db, capsys)
     rows = [r for r in build_rows(Store(db).episodes(), None, n_boot=50) if r.competitor == "HaDMC"]
-    by_mark = {r.verification: r for r in rows}
-    assert len(rows) == 2 and set(by_mark) == {RERUN, REPLAYED}
-    assert by_mark[RERUN].seeds == (0,) and by_mark[REPLAYED].seeds == (1,)
-    assert by_mark[RERUN].mean_objective == before.mean_objective
-    assert by_mark[RERUN].objective_by_scenario == before.objective_by_scenario
+    assert len(rows) == 1 and rows[0].verification == RERUN and rows[0].seeds == (0,)
+    assert rows[0].mean_objective == before.mean_objective
