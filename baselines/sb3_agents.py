@@ -876,7 +876,7 @@ class SB3Run:
                     raise CheckpointError(
                         f"{where}: its env state does not fit this run: {one_line(e)}"
                     ) from e
-                if not np.array_equal(self.env.venv.sim.obs, self.model._last_obs):
+                if not np.array_equal(self.env.venv.observations, self.model._last_obs):
                     raise CheckpointError(f"{where}: its env state does not give its last observations.")
             else:
                 obs = _EpisodeTape.restore(self.model.get_env().envs[0], self.env, saved["env"], where)

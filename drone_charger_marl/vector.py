@@ -805,6 +805,17 @@ class JointVectorEnv(VectorEnv):
         return self._batch.sim
 
     @property
+    def observations(self) -> np.ndarray:
+        """A copy of every env's current observation (after an auto-reset, the new episode's): what a
+        learner resuming or cutting a step reads instead of the batched state."""
+        return self._batch.sim.obs.copy()
+
+    @property
+    def reward_config(self) -> RewardConfig:
+        """The reward option the envs were built with."""
+        return self._batch.sim.reward_cfg
+
+    @property
     def sampler(self) -> DeploymentSampler:
         """The per-env deployment draws (``state_dict()`` / ``load_state_dict()`` for checkpoints)."""
         return self._batch.sampler

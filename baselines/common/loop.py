@@ -326,7 +326,7 @@ class OffPolicyLoop:
             self._ep_return = self._vector_saved["ep_return"].numpy().copy()
             self._ep_length = self._vector_saved["ep_length"].numpy().copy()
         self._started = True
-        obs, masks = venv.sim.obs.copy(), venv.action_masks()
+        obs, masks = venv.observations, venv.action_masks()
         t0, s0 = time.perf_counter(), st.steps
         while st.steps < cfg.total_steps:
             width = min(n, cfg.total_steps - st.steps)
@@ -336,7 +336,7 @@ class OffPolicyLoop:
                 env = JointVectorEnv(
                     num_envs=width,
                     deployments=venv.deployments,
-                    reward_config=venv.sim.reward_cfg,
+                    reward_config=venv.reward_config,
                     observation=venv.observation,
                 )
                 env.load_state_dict(venv.state_dict(range(width)))
@@ -361,7 +361,7 @@ class OffPolicyLoop:
                 length[ended] = 0
                 env.reset(options={"reset_mask": ended})
             if width == n:
-                obs, masks = venv.sim.obs.copy(), venv.action_masks()
+                obs, masks = venv.observations, venv.action_masks()
             before = st.steps
             st.steps += width
             bar.update(width)
