@@ -1,7 +1,7 @@
 """Sweeps with a tiny learned competitor: the local process pool and Ray (2 local CPUs).
 
 ``ToyLearner`` below is also the documented "add your algorithm in 20 lines" example
-(docs/protocol.md): a policy that acts from observations and infos only, a ``train`` that
+(docs/plugins.md): a policy that acts from observations and infos only, a ``train`` that
 writes a checkpoint, and one ``Competitor`` entry.
 """
 

@@ -1,4 +1,4 @@
-"""docs/protocol.md's "add your algorithm" guide runs as written: each example's files are the
+"""docs/plugins.md's "add your algorithm" guide runs as written: each example's files are the
 page's code blocks (found by their ``<!-- guide:NAME/FILE -->`` markers, so the page and this test
 cannot drift), written into a fresh folder, pip-installed into a private ``--target`` folder of the test (no deps, no
 build isolation) that only the page's commands see (``PYTHONPATH``), then those commands run in a
@@ -16,7 +16,7 @@ import sys
 
 import pytest
 
-DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "protocol.md"
+DOC = pathlib.Path(__file__).resolve().parent.parent / "docs" / "plugins.md"
 BLOCK = re.compile(r"<!-- guide:(?P<example>[\w-]+)/(?P<file>[\w.-]+) -->\n```\w*\n(?P<body>.*?)```", re.S)
 
 
