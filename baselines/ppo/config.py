@@ -16,6 +16,7 @@ from __future__ import annotations
 import dataclasses
 from typing import Any
 
+from baselines.common import validate
 from baselines.common.budget import config_for_budget
 from baselines.common.splits import GENERATOR_DEPLOYMENTS
 from drone_charger_marl import constants as C
@@ -125,51 +126,25 @@ class PPOConfig:
     """Write checkpoint.pt after the rollout that crosses each multiple of this many steps (and at the end)."""
 
     def __post_init__(self) -> None:
-        for name in _POSITIVE_INTS:
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ConfigError(f"{name} ({value!r}) must be a positive integer.")
-        if self.actions not in ACTIONS:
-            raise ConfigError(f"actions ({self.actions!r}) must be one of {list(ACTIONS)}.")
-        if self.time_params not in TIME_PARAMS:
-            raise ConfigError(f"time_params ({self.time_params!r}) must be one of {list(TIME_PARAMS)}.")
+        validate.fields(self, _POSITIVE_INTS, validate.positive_int)
+        validate.one_of("actions", self.actions, ACTIONS)
+        validate.one_of("time_params", self.time_params, TIME_PARAMS)
         check_option("reward", self.reward, REWARDS)
         check_option("observation", self.observation, OBSERVATIONS)
         check_option("train_distribution", self.train_distribution, C.TRAIN_DISTRIBUTIONS)
         check_rate(self.rate_init, "rate_init")
-        if (
-            isinstance(self.rate_step, bool)
-            or not isinstance(self.rate_step, (int, float))
-            or not 0 < self.rate_step <= 1
-        ):
-            raise ConfigError(f"rate_step ({self.rate_step!r}) must be in (0, 1].")
-        if (
-            not isinstance(self.hidden, tuple)
-            or not self.hidden
-            or not all(isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in self.hidden)
-        ):
-            raise ConfigError(f"hidden ({self.hidden!r}) must be a non-empty tuple of positive integers.")
+        validate.unit_interval("rate_step", self.rate_step)
+        validate.widths("hidden", self.hidden)
         if (
             not isinstance(self.times, tuple)
             or not self.times
             or not all(isinstance(t, (int, float)) and not isinstance(t, bool) and t >= 0 for t in self.times)
         ):
             raise ConfigError(f"times ({self.times!r}) must be a non-empty tuple of numbers >= 0.")
-        for name in ("use_masks", "norm_obs", "norm_adv"):
-            if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"{name} ({getattr(self, name)!r}) must be a bool.")
-        for name in ("lr", "gamma", "clip"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 < value <= 1:
-                raise ConfigError(f"{name} ({value!r}) must be in (0, 1].")
-        for name in ("gae_lambda",):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or not 0 <= value <= 1:
-                raise ConfigError(f"{name} ({value!r}) must be in [0, 1].")
-        for name in ("ent_coef", "vf_coef", "max_grad_norm"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, (int, float)) or value < 0:
-                raise ConfigError(f"{name} ({value!r}) must be a number >= 0.")
+        validate.fields(self, ("use_masks", "norm_obs", "norm_adv"), validate.boolean)
+        validate.fields(self, ("lr", "gamma", "clip"), validate.unit_interval)
+        validate.unit_interval("gae_lambda", self.gae_lambda, closed_low=True)
+        validate.fields(self, ("ent_coef", "vf_coef", "max_grad_norm"), validate.non_negative, True)
         if (
             isinstance(self.reward_scale, bool)
             or not isinstance(self.reward_scale, (int, float))
