@@ -58,6 +58,22 @@ def _clock(fn: Callable[[], Any]) -> tuple[float, float]:
     return time.perf_counter() - w, time.process_time() - c
 
 
+def _timing(
+    cfg: Any,
+    setting: str,
+    steps: int,
+    clocks: tuple[float, float],
+    per_update: float,
+    per_eval: float,
+    before: float,
+) -> Timing:
+    """A ``Timing`` whose collection settings (envs, updates per env step, evaluations) come from ``cfg``."""
+    return Timing(
+        cfg.num_envs, cfg.gradient_steps / (cfg.train_freq * cfg.num_envs), steps, *clocks, per_update, per_eval,
+        SETTINGS[setting] // cfg.eval_every, before,
+    )  # fmt: skip
+
+
 def _loop_run(
     env, agent, replay, cfg, gens, num_envs: int, steps: int, learning_starts: int
 ) -> tuple[float, float]:  # noqa: ANN001
@@ -117,17 +133,7 @@ def hadmc(scenario: str, setting: str, steps: int, updates: int) -> Timing:
         f"= {before:.0f} s before policy training",
         flush=True,
     )
-    return Timing(
-        cfg.num_envs,
-        cfg.gradient_steps / (cfg.train_freq * cfg.num_envs),
-        steps,
-        wall,
-        cpu,
-        per_update,
-        per_eval,
-        SETTINGS[setting] // cfg.eval_every,
-        before,
-    )
+    return _timing(cfg, setting, steps, (wall, cpu), per_update, per_eval, before)
 
 
 def hyar(scenario: str, setting: str, steps: int, updates: int) -> Timing:
@@ -161,17 +167,8 @@ def hyar(scenario: str, setting: str, steps: int, updates: int) -> Timing:
     wall, cpu = _loop_run(env, agent, replay, cfg, gens, cfg.num_envs, steps, cfg.batch_size)
     per_update = _clock(lambda: [agent.update(replay) for _ in range(updates)])[0] / updates
     per_eval = _clock(lambda: evaluate_objective(agent.greedy, held_out))[0]
-    return Timing(
-        cfg.num_envs,
-        cfg.gradient_steps / (cfg.train_freq * cfg.num_envs),
-        steps,
-        wall,
-        cpu,
-        per_update,
-        per_eval,
-        SETTINGS[setting] // cfg.eval_every,
-        cfg.pretrain_steps * per_vae_step,  # its warm-up collection is in the budget's env steps
-    )
+    # its warm-up collection is in the budget's env steps; only the representation phase comes before
+    return _timing(cfg, setting, steps, (wall, cpu), per_update, per_eval, cfg.pretrain_steps * per_vae_step)
 
 
 def td3(scenario: str, setting: str, steps: int, updates: int) -> Timing:
@@ -193,10 +190,7 @@ def td3(scenario: str, setting: str, steps: int, updates: int) -> Timing:
     adapter = sb3_agents.make_adapter("TD3", JointEnv(deployments=held_out))
     act = sb3_agents.joint_act("TD3", model, adapter)
     per_eval = _clock(lambda: evaluate_objective(act, held_out))[0]
-    return Timing(
-        n, cfg.gradient_steps / (cfg.train_freq * n), steps, wall, cpu, per_update, per_eval,
-        SETTINGS[setting] // cfg.eval_every, 0.0,
-    )  # fmt: skip
+    return _timing(cfg, setting, steps, (wall, cpu), per_update, per_eval, 0.0)
 
 
 LEARNERS = {"HaDMC": hadmc, "TD3": td3, "HyAR": hyar}
