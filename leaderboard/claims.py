@@ -83,10 +83,12 @@ class Evidence:
 
     def confounds(self, a: str, b: str, variable: str) -> list[str]:
         """How ``a`` and ``b`` differ beyond ``variable`` (their training config field): version,
-        budget, and every other config field whose values differ (or an unknown config)."""
-        (_, va, ba), (_, vb, bb) = self.keys[a], self.keys[b]
+        budget, training (distribution and env options), and every other config field whose values
+        differ (or an unknown config)."""
+        (_, va, ba, ta), (_, vb, bb, tb) = self.keys[a], self.keys[b]
         out = [f"version {va} vs {vb}"] if va != vb else []
         out += [f"budget {ba} vs {bb}"] if ba != bb else []
+        out += [f"training {ta or '-'} vs {tb or '-'}"] if ta != tb else []
         if self.configs is None:
             return out
         ca, cb = self.configs.get(a) or [], self.configs.get(b) or []

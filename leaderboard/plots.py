@@ -98,7 +98,7 @@ def competitor_styles(names: Sequence[str]) -> dict[str, dict[str, Any]]:
 def _ordered(cells: Cells) -> list[RowKey]:
     """Row keys in the styles' order (OPT, GRD, GRD-ED, HaDMC, ..., then other names)."""
     rank = {n: i for i, n in enumerate(STYLE_ORDER)}
-    return sorted(cells, key=lambda k: (rank.get(k[0], len(rank)), k[0], k[1], k[2] or ""))
+    return sorted(cells, key=lambda k: (rank.get(k[0], len(rank)), k[0], k[1], k[2] or "", k[3] or ""))
 
 
 def _styles(cells: Cells) -> dict[RowKey, dict[str, Any]]:
@@ -113,9 +113,12 @@ def mpl_text(text: str) -> str:
 
 
 def _label(key: RowKey, kinds: dict[RowKey, str]) -> str:
-    name, version, budget = key
+    """The legend text: name, version, budget, and the training where two rows differ only in it."""
+    name, version, budget, training = key
+    twins = sum(k[:3] == key[:3] for k in kinds) > 1
+    detail = ", ".join(x for x in (budget, training if twins else None) if x)
     mark = " †" if kinds.get(key) == "oracle" else ""
-    return mpl_text(f"{name} {version}" + (f" ({budget})" if budget else "") + mark)
+    return mpl_text(f"{name} {version}" + (f" ({detail})" if detail else "") + mark)
 
 
 def _kinds(cells: Cells) -> dict[RowKey, str]:

@@ -1,6 +1,7 @@
 """From stored episodes to leaderboard rows: group, deduplicate, score, rank.
 
-A row is one (competitor, version, budget). Its cells are (seed, deployment); when two
+A row is one (competitor, version, budget, training): learned submissions trained on another
+distribution or with other env options (``verify.training_label``) are another row. Its cells are (seed, deployment); when two
 accepted submissions cover the same cell, the later one counts (a resubmission replaces,
 it never double-counts). Oracles (they read the whole deployment) are shown but not ranked.
 """
@@ -19,8 +20,8 @@ from drone_charger_marl.protocol import KNOWLEDGE
 from leaderboard import scores
 from leaderboard.verify import REPLAYED, RERUN
 
-RowKey = tuple[str, str, str | None]
-"""(competitor, version, budget)."""
+RowKey = tuple[str, str, str | None, str | None]
+"""(competitor, version, budget, training)."""
 TIME_PARTS = ("flight_time", "observing_time", "charging_time", "waiting_time")
 BASELINE = "GRD"
 """Probability of improvement is reported over this competitor."""
@@ -58,6 +59,8 @@ class LeaderboardRow:
     verification: str = REPLAYED
     """``RERUN`` ("replayed + re-run") when every counted episode's submission was re-run, else
     ``REPLAYED``: every trace replayed through the simulator (docs/protocol.md, "Verification")."""
+    training: str | None = None
+    """``verify.training_label``: training distribution and env options (None: not learned)."""
 
     @property
     def is_oracle(self) -> bool:
@@ -74,7 +77,8 @@ def group_cells(episodes: Iterable[dict[str, Any]]) -> dict[RowKey, dict[tuple[i
     """row key -> (seed, deployment id) -> the latest stored episode of that cell."""
     rows: dict[RowKey, dict[tuple[int, str], dict[str, Any]]] = defaultdict(dict)
     for e in sorted(episodes, key=lambda e: e["submission_id"]):
-        rows[(e["competitor"], e["version"], e["budget"])][(e["seed"], e["deployment_id"])] = e
+        key = (e["competitor"], e["version"], e["budget"], e.get("training"))
+        rows[key][(e["seed"], e["deployment_id"])] = e
     return dict(rows)
 
 
@@ -119,8 +123,8 @@ def build_rows(
     n_boot: int = scores.DEFAULT_BOOTSTRAP,
     seed: int = 0,
 ) -> list[LeaderboardRow]:
-    """Score and rank every (competitor, version, budget) of the stored episodes (a re-run and a
-    replayed-only part of one are two rows).
+    """Score and rank every (competitor, version, budget, training) of the stored episodes (a
+    re-run and a replayed-only part of one are two rows).
 
     Ranked by normalised score when optima are known for every row, else by mean objective.
     """
@@ -137,7 +141,7 @@ def build_rows(
     baseline = {k: v for k, v in grouped.items() if k[0] == BASELINE}
     base_cells = max(baseline.items(), key=lambda kv: (len(kv[1]), kv[0][1]))[1] if baseline else None
     rows = []
-    for (name, version, budget), cells in _split_by_verification(grouped):
+    for (name, version, budget, training), cells in _split_by_verification(grouped):
         eps = list(cells.values())
         norm = strata_of(cells, normalised)
         n_cov = sum(m.size for m in norm.values())
@@ -173,6 +177,7 @@ def build_rows(
                 verified=all(bool(e["verified"]) for e in eps),
                 date=max(e["submitted_at"] for e in eps),
                 verification=RERUN if eps[0].get("verification") == RERUN else REPLAYED,
+                training=training,
             )
         )
     use_norm = bool(rows) and all(r.normalised is not None for r in rows)

@@ -347,7 +347,7 @@ def _seed_coverage(cells: Any, names: Sequence[str]) -> list[tuple[str, str]]:
     """(competitor, "SA1: 0,1,2, SA2: 0") for every learned competitor with fewer than
     ``PROTOCOL_SEEDS`` seeds on some scenario."""
     seeds: dict[str, dict[str, set[int]]] = {}
-    for (comp, _version, _budget), by_cell in cells.items():
+    for (comp, *_), by_cell in cells.items():
         for (seed, _did), e in by_cell.items():
             seeds.setdefault(comp, {}).setdefault(e["scenario"], set()).add(seed)
     out = []

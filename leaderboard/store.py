@@ -37,9 +37,10 @@ from leaderboard.verify import (
     VERIFICATIONS,
     VerifiedSubmission,
     trace_digest,
+    training_label,
 )
 
-SCHEMA_VERSION = "3"
+SCHEMA_VERSION = "4"
 BUSY_TIMEOUT_S = 60.0
 """How long a writer waits for another writer's transaction before giving up."""
 DB_ENV = "DCMARL_DB"
@@ -61,7 +62,8 @@ CREATE TABLE IF NOT EXISTS submissions (
     submitted_at TEXT NOT NULL,
     verified INTEGER NOT NULL,
     document TEXT NOT NULL,
-    verification TEXT
+    verification TEXT,
+    training TEXT
 );
 CREATE TABLE IF NOT EXISTS episodes (
     submission_id INTEGER NOT NULL REFERENCES submissions (id),
@@ -99,7 +101,8 @@ CREATE INDEX IF NOT EXISTS traces_by_digest ON traces (digest);
 """``checkpoints``: each submission's ``checkpoints`` field (scenario -> sha256); ``traces``: the
 sha256 of each submitted split's traces (``verify.trace_digest``); both feed the distinct-seed
 checks. ``submissions.verification`` is one of ``verify.VERIFICATIONS`` (NULL: stored before
-schema 3, replayed)."""
+schema 3, replayed). ``submissions.training`` is ``verify.training_label`` (NULL for heuristics
+and oracles): a board row is one (competitor, version, budget, training)."""
 
 
 def default_db_path() -> pathlib.Path:
@@ -126,6 +129,8 @@ class StoredSubmission:
     verified: bool
     verification: str = REPLAYED
     """One of ``verify.VERIFICATIONS``: replayed, or replayed + re-run."""
+    training: str | None = None
+    """``verify.training_label``: the training distribution and env options; None if not learned."""
 
 
 def _add_column(con: sqlite3.Connection, table: str, column: str) -> None:
@@ -161,13 +166,28 @@ def _to_v3(con: sqlite3.Connection) -> None:
     _backfill_digests(con)
 
 
+def _to_v4(con: sqlite3.Connection) -> None:
+    """Add ``submissions.training`` and fill it from each stored document (one that no longer
+    parses is labelled as the default, ``split``)."""
+    _add_column(con, "submissions", "training")
+    for sub_id, kind, document in con.execute("SELECT id, kind, document FROM submissions").fetchall():
+        try:
+            doc = json.loads(document)
+            label = training_label(kind, doc if isinstance(doc, dict) else {})
+        except (ValueError, TypeError, AttributeError, RecursionError):
+            label = training_label(kind, {})
+        con.execute("UPDATE submissions SET training = ? WHERE id = ?", (label, sub_id))
+
+
 MIGRATIONS: dict[str, tuple[str, Callable[[sqlite3.Connection], None]]] = {
     "1": ("2", lambda con: _add_column(con, "submissions", "knowledge")),
     "2": ("3", _to_v3),
+    "3": ("4", _to_v4),
 }
 """schema -> (next schema, the step). v2 (SPEC v1.1) adds ``submissions.knowledge`` (rows stored
 before it keep NULL there: undeclared); v3 adds ``submissions.verification`` (NULL: replayed) and
-fills the ``checkpoints`` and ``traces`` tables from the stored documents."""
+fills the ``checkpoints`` and ``traces`` tables from the stored documents; v4 adds
+``submissions.training`` (``verify.training_label`` of each stored document)."""
 
 
 def _migrate(con: sqlite3.Connection) -> None:
@@ -198,6 +218,14 @@ def _verification_column(con: sqlite3.Connection, alias: str = "") -> str:
     return f"COALESCE({column}, '{REPLAYED}') AS verification"
 
 
+def _training_column(con: sqlite3.Connection, alias: str = "") -> str:
+    """``training``, or (a store of schema < 4 not yet migrated) the default label of learned rows."""
+    cols = {r[1] for r in con.execute("PRAGMA table_info(submissions)")}
+    if "training" in cols:
+        return f"{alias}training"
+    return f"CASE WHEN {alias}kind = 'learned' THEN '{training_label('learned', {})}' END AS training"
+
+
 def _refuse_duplicate(con: sqlite3.Connection, digest: str) -> None:
     try:
         row = con.execute(
@@ -214,23 +242,25 @@ def _refuse_duplicate(con: sqlite3.Connection, digest: str) -> None:
         )
 
 
-def _who(competitor: str, version: str, budget: str | None, seed: int) -> str:
-    return f"{competitor} {version} (budget {budget or '-'}, seed {seed})"
+def _who(competitor: str, version: str, budget: str | None, seed: int, training: str | None = None) -> str:
+    trained = f", training {training}" if training is not None else ""
+    return f"{competitor} {version} (budget {budget or '-'}{trained}, seed {seed})"
 
 
 def _refuse_same_key(con: sqlite3.Connection, v: VerifiedSubmission) -> None:
-    """A later submission never silently replaces an earlier one: refuse a stored cell key."""
+    """A later submission never silently replaces an earlier one: refuse a stored cell key
+    (competitor, version, budget, training, seed, scenario, split)."""
     stored = con.execute(
         "SELECT s.id, s.submitted_at, e.scenario, e.split FROM submissions s JOIN episodes e "
         "ON e.submission_id = s.id WHERE s.competitor = ? AND s.version = ? AND s.budget IS ? AND s.seed = ? "
-        "GROUP BY s.id, e.scenario, e.split ORDER BY s.id",
-        (v.competitor, v.version, v.budget, v.seed),
+        "AND s.training IS ? GROUP BY s.id, e.scenario, e.split ORDER BY s.id",
+        (v.competitor, v.version, v.budget, v.seed, v.training),
     ).fetchall()
     mine = {(s, p) for s, p, _ in v.trace_digests}
     for sub_id, when, scenario, split in stored:
         if (scenario, split) in mine:
             raise SubmissionError(
-                f"{_who(v.competitor, v.version, v.budget, v.seed)} on {scenario}/{split} is stored already "
+                f"{_who(v.competitor, v.version, v.budget, v.seed, v.training)} on {scenario}/{split} is stored already "
                 f"(#{sub_id}, submitted {when}); a later submission never silently replaces an earlier one: "
                 "nothing stored (the store's owner replaces it with `dcmarl submit --replace`)."
             )
@@ -351,7 +381,8 @@ class Store:
                     _refuse_repeated_traces(con, verified)
             cur = con.execute(
                 "INSERT INTO submissions (digest, competitor, version, kind, knowledge, budget, seed, spec, "
-                "submitted_at, verified, document, verification) VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?)",
+                "submitted_at, verified, document, verification, training) "
+                "VALUES (?, ?, ?, ?, ?, ?, ?, ?, ?, 1, ?, ?, ?)",
                 (
                     verified.digest,
                     verified.competitor,
@@ -364,6 +395,7 @@ class Store:
                     when,
                     document,
                     verified.verification,
+                    verified.training,
                 ),
             )
             sub_id = int(cur.lastrowid)
@@ -402,9 +434,10 @@ class Store:
         with self._connect(write=False) as con:
             rows = con.execute(
                 f"SELECT id, digest, competitor, version, kind, {_knowledge_column(con)}, budget, seed, spec, "
-                f"submitted_at, verified, {_verification_column(con)} FROM submissions ORDER BY id"
+                f"submitted_at, verified, {_verification_column(con)}, {_training_column(con)} "
+                "FROM submissions ORDER BY id"
             ).fetchall()
-        return [StoredSubmission(*r[:10], bool(r[10]), r[11]) for r in rows]
+        return [StoredSubmission(*r[:10], bool(r[10]), r[11], r[12]) for r in rows]
 
     def episodes(self, split: str = "test") -> list[dict[str, Any]]:
         """Every stored episode of ``split`` with its submission's header, oldest first."""
@@ -415,7 +448,7 @@ class Store:
             con.row_factory = sqlite3.Row
             rows = con.execute(
                 f"SELECT s.id AS submission_id, s.competitor, s.version, s.kind, {_knowledge_column(con, 's.')}, "
-                f"s.budget, s.seed, s.submitted_at, {_verification_column(con, 's.')}, "
+                f"s.budget, s.seed, s.submitted_at, {_verification_column(con, 's.')}, {_training_column(con, 's.')}, "
                 f"s.verified, e.scenario, e.split, e.deployment_id, {cols} FROM episodes e "
                 "JOIN submissions s ON s.id = e.submission_id WHERE e.split = ? ORDER BY s.id, e.deployment_id",
                 (split,),

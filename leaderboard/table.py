@@ -23,6 +23,11 @@ KNOWLEDGE_NOTE = (
     "knowledge = the class the competitor declares, least to most: none (observations, reward and "
     "action masks only; enforced by the harness), features, rules, lookahead, oracle (docs/protocol.md)."
 )
+TRAINING_NOTE = (
+    "training = what a learned row trained on (split: the scenario's 100 train deployments; generator: "
+    "fresh deployments of its generator, seeds disjoint from the standard set) and the env options it trained "
+    "with (docs/protocol.md); rows that differ in it are separate rows."
+)
 UNDECLARED = "-"
 UNDECLARED_NOTE = f"knowledge {UNDECLARED}: stored before SPEC v1.1, when no class was declared."
 VERIFICATION_NOTE = (
@@ -32,7 +37,7 @@ VERIFICATION_NOTE = (
 )
 
 
-DATA_COLUMNS = ("competitor", "version", "kind", "knowledge", "budget", "date")
+DATA_COLUMNS = ("competitor", "version", "kind", "knowledge", "budget", "training", "date")
 """Display columns whose text comes from a submission: escaped by every writer."""
 MARKDOWN_SPECIAL = "\\`|*_[]<>#~$"
 CSV_FORMULA_START = ("=", "+", "-", "@", "\t", "\r")
@@ -79,6 +84,8 @@ def notes(rows: list[LeaderboardRow], esc: Callable[[str], str] = str) -> list[s
         names = ", ".join(esc(p) for p in partial)
         out.append(f"Normalised score over deployments with a known optimum only for: {names}.")
     out.append(KNOWLEDGE_NOTE)
+    if any(r.training is not None for r in rows):
+        out.append(TRAINING_NOTE)
     out.append(VERIFICATION_NOTE)
     if any(r.knowledge is None for r in rows):
         out.append(UNDECLARED_NOTE)
@@ -97,6 +104,7 @@ def display_columns(row: LeaderboardRow) -> dict[str, str]:
         "kind": row.kind,
         "knowledge": row.knowledge or UNDECLARED,
         "budget": row.budget or "-",
+        "training": row.training or "-",
         "seeds": str(len(row.seeds)),
         "norm. score [95% CI]": "-" if n is None else f"{n.point:.3f} [{n.low:.3f}, {n.high:.3f}]",
         "IQM": "-" if row.iqm is None else f"{row.iqm.point:.3f}",
@@ -124,6 +132,7 @@ def flat_record(row: LeaderboardRow) -> dict[str, Any]:
         "knowledge": row.knowledge,
         "oracle": row.is_oracle,
         "budget": row.budget,
+        "training": row.training,
         "seeds": " ".join(map(str, row.seeds)),
         "episodes": row.episodes,
     }
@@ -187,7 +196,7 @@ def to_rich(rows: list[LeaderboardRow]) -> Any:
     heads = list(cols[0]) if cols else ["rank", "competitor"]
     per_scenario = ["competitor", *SCENARIOS]
     main = [h for h in heads if h not in SCENARIOS and h != "version"]
-    left = ("competitor", "kind", "knowledge", "budget", "version")
+    left = ("competitor", "kind", "knowledge", "budget", "training", "version")
     tables = []
     for title, wanted in (
         (f"drone-charger-marl leaderboard (SPEC {SPEC_VERSION}, test split)", main),
@@ -233,7 +242,7 @@ HTML_DETAILS = (
     ("Mean objective x1000 per scenario", ("competitor", *SCENARIOS)),
     (
         "Completion time split (successful episodes) and provenance",
-        ("competitor", "time", "flight", "obs", "chg", "wait", "version", "verified", "date"),
+        ("competitor", "time", "flight", "obs", "chg", "wait", "version", "training", "verified", "date"),
     ),
 )
 HTML_STYLE = (
@@ -255,9 +264,12 @@ def _html_table(
     rows: list[LeaderboardRow], cols: list[dict[str, str]], heads: tuple[str, ...], cls: str
 ) -> str:
     body = ["<tr>" + "".join(f"<th>{html.escape(h)}</th>" for h in heads) + "</tr>"]
+    same = [(r.competitor, r.version, r.budget) for r in rows]
     for r, c in zip(rows, cols):
         oracle = ' class="oracle"' if r.is_oracle else ""
         shown = {**c, "competitor": c["competitor"] if "version" in heads else f"{r.competitor} {r.version}"}
+        if "training" not in heads and same.count((r.competitor, r.version, r.budget)) > 1:
+            shown["competitor"] += f" ({r.training or '-'})"  # rows that differ only in training
         if r.is_oracle and "version" not in heads:
             shown["competitor"] += f" {ORACLE_MARK}"
         body.append(f"<tr{oracle}>" + "".join(f"<td>{html.escape(shown[h])}</td>" for h in heads) + "</tr>")

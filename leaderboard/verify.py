@@ -56,6 +56,8 @@ SEED_LIMIT = 2**32
 CHECKPOINT_DIGEST = re.compile(r"[0-9a-f]{64}")
 TRAIN_DISTRIBUTIONS = ("split", "generator")
 CREATED_MAX = 64
+TRAINING_MAX = 80
+"""A ``training_label`` longer than this is cut (a free-form ``env`` entry cannot widen the board)."""
 """``created``, when present, is a printable string (a timestamp) of at most this many characters."""
 MESSAGE_DETAIL = 300
 """A refusal quotes at most this many characters of an error raised below the referee."""
@@ -132,6 +134,26 @@ class VerifiedSubmission:
     @property
     def scenarios(self) -> list[str]:
         return sorted({e.scenario for e in self.episodes})
+
+    @property
+    def training(self) -> str | None:
+        """``training_label`` of this submission: what it was trained on and with."""
+        return training_label(self.kind, self.document)
+
+
+def training_label(kind: str, document: Mapping[str, Any]) -> str | None:
+    """How a learned submission was trained, as the board shows it and keys its rows by: the
+    training distribution (SPEC v1.1 ``train_distribution``, ``split`` when absent), then each
+    ``env`` option as ``name=value``, sorted (``"split"``, ``"generator, observation=relative"``).
+    None for heuristics and oracles (nothing is trained). Unprintable characters become ``?`` and
+    the label is cut to ``TRAINING_MAX`` characters."""
+    if kind != "learned":
+        return None
+    env = document.get("env") or {}
+    parts = [str(document.get("train_distribution") or "split")]
+    parts += [f"{k}={v if isinstance(v, str) else json.dumps(v)}" for k, v in sorted(env.items())]
+    label = "".join(ch if ch.isprintable() else "?" for ch in ", ".join(parts))
+    return label if len(label) <= TRAINING_MAX else label[: TRAINING_MAX - 3] + "..."
 
 
 def _walk_non_finite(value: Any, path: str, depth: int = 0) -> str | None:

@@ -200,7 +200,7 @@ def test_the_store_keys_cells_and_keeps_distinct_seeds_distinct(tmp_path, sub):
     cases = {
         "same key": (
             _learned(sub, 0, "b" * 64),
-            "Mine 1.0 (budget smoke, seed 0) on SA1/test is stored already",
+            "Mine 1.0 (budget smoke, training split, seed 0) on SA1/test is stored already",
         ),
         "same checkpoint": (_learned(sub, 1, "a" * 64), "the SA1 checkpoint (sha256 aaaaaaaaaaaa...)"),
         "same traces": (_learned(sub, 1, "b" * 64), "the SA1/test traces are identical"),
@@ -227,6 +227,7 @@ def test_a_store_of_schema_2_is_read_as_replayed_and_migrated_with_its_digests(t
     Store(path).add(verify_submission(_learned(sub, 0, "a" * 64)))
     con = sqlite3.connect(path)
     con.execute("ALTER TABLE submissions DROP COLUMN verification")
+    con.execute("ALTER TABLE submissions DROP COLUMN training")
     con.execute("DROP TABLE checkpoints")
     con.execute("DROP TABLE traces")
     con.execute("UPDATE meta SET value = '2' WHERE key = 'schema'")
@@ -251,3 +252,61 @@ def test_a_store_of_schema_2_is_read_as_replayed_and_migrated_with_its_digests(t
     )
     assert con.execute("SELECT COUNT(*) FROM traces").fetchone() == (4,)
     con.close()
+
+
+def test_a_learned_row_is_keyed_by_its_training(tmp_path, sub):
+    """The same competitor, version, budget and seed trained on another distribution or with other env
+    options is another cell key (stored beside the first) and another board row, in every format."""
+    from leaderboard.ranking import build_rows
+    from leaderboard.table import render
+
+    st = Store(tmp_path / "lb.sqlite")
+    st.add(verify_submission(_learned(sub, 0, "a" * 64)))
+    generator = _learned(sub, 0, "b" * 64)
+    generator.update(train_distribution="generator", env={"observation": "relative", "reward": "rate"})
+    # other content (the digest covers who, budget, seed and traces; the same traces are a duplicate)
+    st.add(dataclasses.replace(verify_submission(generator), digest="2" * 64))
+    label = "generator, observation=relative, reward=rate"
+    assert [s.training for s in st.submissions()] == ["split", label]
+    rows = build_rows(st.episodes(), None, n_boot=20)
+    assert sorted(r.training for r in rows if r.competitor == "Mine") == [label, "split"]
+    assert {r.training for r in rows if r.competitor != "Mine"} <= {None}
+    assert "| training |" in render(rows, "markdown") and label in render(rows, "markdown")
+    assert label in render(rows, "csv").splitlines()[0] + render(rows, "csv") and "training" in render(
+        rows, "csv"
+    )
+    assert {r["training"] for r in json.loads(render(rows, "json"))["rows"]} >= {label, "split"}
+    page = render(rows, "html")
+    assert f"Mine 1.0 ({label})" in page and "<th>training</th>" in page
+    with pytest.raises(SubmissionError, match=re.escape(f"training {label}, seed 0) on SA1/test is stored")):
+        st.add(dataclasses.replace(verify_submission(generator), digest="1" * 64))
+
+
+def test_training_labels_are_one_printable_line_of_bounded_length():
+    from leaderboard.verify import TRAINING_MAX, training_label
+
+    assert training_label("heuristic", {"env": {"reward": "rate"}}) is None
+    assert training_label("learned", {}) == "split"
+    assert training_label("learned", {"env": {"b": 1, "a": True, "c": None}}) == "split, a=true, b=1, c=null"
+    odd = training_label("learned", {"env": {"note": "two\nlines\x1b[31m"}})
+    assert odd == "split, note=two?lines?[31m"
+    long = training_label("learned", {"env": {"k": "x" * 500}})
+    assert len(long) == TRAINING_MAX and long.endswith("...")
+
+
+def test_a_store_of_schema_3_gets_each_submissions_training(tmp_path, sub):
+    path = tmp_path / "old.sqlite"
+    generator = _learned(sub, 0, "a" * 64)
+    generator["train_distribution"] = "generator"
+    Store(path).add(verify_submission(generator))
+    con = sqlite3.connect(path)
+    con.execute("ALTER TABLE submissions DROP COLUMN training")
+    con.execute("UPDATE meta SET value = '3' WHERE key = 'schema'")
+    con.commit()
+    con.close()
+    st = Store(path)
+    before = path.read_bytes()
+    assert [s.training for s in st.submissions()] == ["split"]  # unmigrated: the default label
+    assert path.read_bytes() == before
+    st.add(verify_submission(with_seed(sub, 0)))  # a write migrates
+    assert [s.training for s in st.submissions()] == ["generator", None]

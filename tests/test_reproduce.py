@@ -121,6 +121,10 @@ def test_an_ablation_claim_whose_sides_differ_beyond_the_ablation_is_confounded(
     cells = group_cells(full + [{**e, "version": "2"} for e in aae])
     claim = {c.text: c for c in claims.evaluate_claims(cells, lambda _: OPT, n_boot=300)}[aae_claim]
     assert claim.verdict == claims.CONFOUNDED and "version 1 vs 2" in claim.measured
+    # nor sides trained on other distributions (or with other env options)
+    cells = group_cells(full + [{**e, "training": "generator"} for e in aae])
+    claim = {c.text: c for c in claims.evaluate_claims(cells, lambda _: OPT, n_boot=300)}[aae_claim]
+    assert claim.verdict == claims.CONFOUNDED and "training - vs generator" in claim.measured
 
 
 def test_claims_with_equal_results_are_ties_not_wins() -> None:
