@@ -166,17 +166,26 @@ def _to_v3(con: sqlite3.Connection) -> None:
     _backfill_digests(con)
 
 
-def _to_v4(con: sqlite3.Connection) -> None:
-    """Add ``submissions.training`` and fill it from each stored document (one that no longer
-    parses is labelled as the default, ``split``)."""
-    _add_column(con, "submissions", "training")
+def _labels_from_documents(con: sqlite3.Connection) -> dict[int, str | None]:
+    """submission id -> ``training_label`` of its stored document (one that no longer parses gets
+    the default label)."""
+    out = {}
     for sub_id, kind, document in con.execute("SELECT id, kind, document FROM submissions").fetchall():
         try:
             doc = json.loads(document)
-            label = training_label(kind, doc if isinstance(doc, dict) else {})
+            out[sub_id] = training_label(kind, doc if isinstance(doc, dict) else {})
         except (ValueError, TypeError, AttributeError, RecursionError):
-            label = training_label(kind, {})
-        con.execute("UPDATE submissions SET training = ? WHERE id = ?", (label, sub_id))
+            out[sub_id] = training_label(kind, {})
+    return out
+
+
+def _to_v4(con: sqlite3.Connection) -> None:
+    """Add ``submissions.training`` and fill it from each stored document."""
+    _add_column(con, "submissions", "training")
+    con.executemany(
+        "UPDATE submissions SET training = ? WHERE id = ?",
+        [(label, sub_id) for sub_id, label in _labels_from_documents(con).items()],
+    )
 
 
 MIGRATIONS: dict[str, tuple[str, Callable[[sqlite3.Connection], None]]] = {
@@ -218,12 +227,15 @@ def _verification_column(con: sqlite3.Connection, alias: str = "") -> str:
     return f"COALESCE({column}, '{REPLAYED}') AS verification"
 
 
-def _training_column(con: sqlite3.Connection, alias: str = "") -> str:
-    """``training``, or (a store of schema < 4 not yet migrated) the default label of learned rows."""
+def _stored_labels(con: sqlite3.Connection) -> dict[int, str | None] | None:
+    """None when ``submissions.training`` exists; for a store of schema < 4 not yet migrated (reads
+    do not migrate), the labels its migration would store."""
     cols = {r[1] for r in con.execute("PRAGMA table_info(submissions)")}
-    if "training" in cols:
-        return f"{alias}training"
-    return f"CASE WHEN {alias}kind = 'learned' THEN '{training_label('learned', {})}' END AS training"
+    return None if "training" in cols else _labels_from_documents(con)
+
+
+def _training_column(labels: dict[int, str | None] | None, alias: str = "") -> str:
+    return f"{alias}training" if labels is None else "NULL AS training"
 
 
 def _refuse_duplicate(con: sqlite3.Connection, digest: str) -> None:
@@ -432,12 +444,16 @@ class Store:
         if not self.path.exists():
             return []
         with self._connect(write=False) as con:
+            labels = _stored_labels(con)
             rows = con.execute(
                 f"SELECT id, digest, competitor, version, kind, {_knowledge_column(con)}, budget, seed, spec, "
-                f"submitted_at, verified, {_verification_column(con)}, {_training_column(con)} "
+                f"submitted_at, verified, {_verification_column(con)}, {_training_column(labels)} "
                 "FROM submissions ORDER BY id"
             ).fetchall()
-        return [StoredSubmission(*r[:10], bool(r[10]), r[11], r[12]) for r in rows]
+        return [
+            StoredSubmission(*r[:10], bool(r[10]), r[11], r[12] if labels is None else labels[r[0]])
+            for r in rows
+        ]
 
     def episodes(self, split: str = "test") -> list[dict[str, Any]]:
         """Every stored episode of ``split`` with its submission's header, oldest first."""
@@ -445,15 +461,20 @@ class Store:
             return []
         cols = ", ".join(f"e.{c}" for c in EPISODE_COLUMNS)
         with self._connect(write=False) as con:
+            labels = _stored_labels(con)
             con.row_factory = sqlite3.Row
             rows = con.execute(
                 f"SELECT s.id AS submission_id, s.competitor, s.version, s.kind, {_knowledge_column(con, 's.')}, "
-                f"s.budget, s.seed, s.submitted_at, {_verification_column(con, 's.')}, {_training_column(con, 's.')}, "
+                f"s.budget, s.seed, s.submitted_at, {_verification_column(con, 's.')}, {_training_column(labels, 's.')}, "
                 f"s.verified, e.scenario, e.split, e.deployment_id, {cols} FROM episodes e "
                 "JOIN submissions s ON s.id = e.submission_id WHERE e.split = ? ORDER BY s.id, e.deployment_id",
                 (split,),
             ).fetchall()
-        return [dict(r) for r in rows]
+        out = [dict(r) for r in rows]
+        if labels is not None:
+            for e in out:
+                e["training"] = labels[e["submission_id"]]
+        return out
 
     def document(self, submission_id: int) -> dict[str, Any]:
         """The submission as it was received."""

@@ -306,7 +306,9 @@ def test_a_store_of_schema_3_gets_each_submissions_training(tmp_path, sub):
     con.close()
     st = Store(path)
     before = path.read_bytes()
-    assert [s.training for s in st.submissions()] == ["split"]  # unmigrated: the default label
+    # unmigrated: read from the documents, as the migration will store them
+    assert [s.training for s in st.submissions()] == ["generator"]
+    assert {e["training"] for e in st.episodes()} == {"generator"}
     assert path.read_bytes() == before
     st.add(verify_submission(with_seed(sub, 0)))  # a write migrates
     assert [s.training for s in st.submissions()] == ["generator", None]
