@@ -286,8 +286,14 @@ def _reward_curves(
 
 
 def _training_configs(cfg: ReproduceConfig, names: Sequence[str]) -> dict[str, list[dict[str, Any]]]:
-    """competitor -> the training config (``config.json``'s ``config``) of each of its cells that
-    has one: what the ablation claims check for confounds."""
+    """competitor -> the training config (``config.json``'s ``config``, which HaDMC's trainer writes)
+    of each of its cells that has one: what the ablation claims check for confounds. Each is read
+    through ``HaDMCConfig.from_dict``, so a field added after a cell was trained counts at its default,
+    which is what that cell ran (``num_envs``, ``train_freq``, ``gradient_steps`` at 1, 1, 1 are the
+    one-env loop with one update per env step of the runs before them, ``tests/test_offpolicy_vector.py``);
+    one it refuses is kept as written."""
+    from hadmc.config import HaDMCConfig
+
     out: dict[str, list[dict[str, Any]]] = {}
     for name in names:
         if not get_competitor(name).is_learned:
@@ -301,6 +307,10 @@ def _training_configs(cfg: ReproduceConfig, names: Sequence[str]) -> dict[str, l
                     except (json.JSONDecodeError, AttributeError):
                         config = None
                     if isinstance(config, dict):
+                        try:
+                            config = HaDMCConfig.from_dict(config).to_dict()
+                        except (ConfigError, TypeError):
+                            pass
                         out.setdefault(name, []).append(config)
     return out
 

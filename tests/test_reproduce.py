@@ -301,3 +301,29 @@ def test_the_cells_archive_is_rebuilt_from_the_cells_byte_for_byte(tmp_path) -> 
         "./HaDMC/cpu/SA1/seed1/submission.json",
         "./HaDMC/cpu/SA1/seed1/metrics.csv",
     ]
+
+
+def test_a_config_field_added_after_a_cell_was_trained_counts_at_its_default(tmp_path) -> None:
+    """HaDMC seed 0 trained before num_envs / train_freq / gradient_steps existed (its config.json
+    lacks them), seed 1 after (1, 1, 1), HaDMC-AAE only seed 0: the same config, so no confound; a
+    real difference still is one."""
+    import json
+
+    from hadmc.config import budget_config
+    from leaderboard.reproduce import _training_configs
+
+    cfg = ReproduceConfig(budget="cpu", seeds=(0, 1), runs_dir=tmp_path, scenarios=("SA1",))
+    for name, variant in (("HaDMC", "full"), ("HaDMC-AAE", "no_aae")):
+        full = budget_config("cpu", 40_000, variant).to_dict()
+        old = {k: v for k, v in full.items() if k not in ("num_envs", "train_freq", "gradient_steps")}
+        for seed, config in ((0, old), (1, full))[: 2 if name == "HaDMC" else 1]:
+            cdir = SweepCell(name, "SA1", seed, "cpu").directory(tmp_path)
+            cdir.mkdir(parents=True)
+            (cdir / "config.json").write_text(json.dumps({"scenario": "SA1", "seed": seed, "config": config}))
+    configs = _training_configs(cfg, ["HaDMC", "HaDMC-AAE"])
+    cells = group_cells(_episodes("HaDMC", lambda s, k: 1.0) + _episodes("HaDMC-AAE", lambda s, k: 1.0))
+    evidence = claims.Evidence(cells, lambda _: 1.0, n_boot=10, seed=0, configs=configs)
+    assert evidence.confounds("HaDMC-AAE", "HaDMC", "variant") == []
+    configs["HaDMC"][0]["lr"] = 1e-3
+    evidence = claims.Evidence(cells, lambda _: 1.0, n_boot=10, seed=0, configs=configs)
+    assert [c for c in evidence.confounds("HaDMC-AAE", "HaDMC", "variant") if c.startswith("lr")]
