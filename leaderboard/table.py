@@ -83,6 +83,17 @@ def notes(rows: list[LeaderboardRow], esc: Callable[[str], str] = str) -> list[s
     if partial:
         names = ", ".join(esc(p) for p in partial)
         out.append(f"Normalised score over deployments with a known optimum only for: {names}.")
+    short = [r for r in rows if len(r.scenarios) < len(SCENARIOS)]
+    if short:
+        listed = "; ".join(
+            f"{esc(r.competitor)} {esc(r.version)} ({esc(r.budget or '-')}, {esc(r.training or '-')}): "
+            f"{', '.join(r.scenarios)}"
+            for r in short
+        )
+        out.append(
+            f"Rows over fewer than the {len(SCENARIOS)} scenarios (their scores are means over the scenarios "
+            f"they ran, not comparable with full rows): {listed}."
+        )
     out.append(KNOWLEDGE_NOTE)
     if any(r.training is not None for r in rows):
         out.append(TRAINING_NOTE)

@@ -272,6 +272,8 @@ def test_a_learned_row_is_keyed_by_its_training(tmp_path, sub):
     assert sorted(r.training for r in rows if r.competitor == "Mine") == [label, "split"]
     assert {r.training for r in rows if r.competitor != "Mine"} <= {None}
     assert "| training |" in render(rows, "markdown") and label in render(rows, "markdown")
+    short = next(n for n in json.loads(render(rows, "json"))["notes"] if n.startswith("Rows over fewer"))
+    assert f"Mine 1.0 (smoke, {label}): SA1, SA2" in short and "Mine 1.0 (smoke, split): SA1, SA2" in short
     assert label in render(rows, "csv").splitlines()[0] + render(rows, "csv") and "training" in render(
         rows, "csv"
     )
