@@ -35,6 +35,7 @@ from leaderboard.scores import optimum_lookup
 from leaderboard.store import Store
 from leaderboard.sweep import SUBMISSION_FILE, CellOutcome, SweepCell, run_sweep
 from leaderboard.table import to_markdown
+from leaderboard.verify import training_label
 
 REPORT = "report.md"
 STORE = "leaderboard.sqlite"
@@ -137,7 +138,7 @@ def reproduce(cfg: ReproduceConfig, *, command: str, progress: bool = True) -> R
         progress=progress,
         train=cfg.train,
     )
-    episodes = _this_run(store.episodes("test"), cfg, names)
+    episodes = _this_run(store.episodes("test"), cfg, names, _cell_trainings(cfg, names))
     optimum = optimum_lookup()
     cells = group_cells(episodes)
     rows = build_rows(episodes, optimum, n_boot=cfg.n_boot) if episodes else []
@@ -232,10 +233,34 @@ def write_cells_archive(runs_dir: pathlib.Path, path: pathlib.Path) -> int:
     return len(cells)
 
 
+def _cell_trainings(cfg: ReproduceConfig, names: Sequence[str]) -> dict[tuple[str, str, int], str | None]:
+    """(competitor, scenario, seed) -> the ``training_label`` of each learned cell's file in the runs
+    folder: the one training of that cell that this reproduction reports (a store shared with other
+    submissions may hold the same competitor trained with other env options)."""
+    out: dict[tuple[str, str, int], str | None] = {}
+    for name in names:
+        if not get_competitor(name).is_learned:
+            continue
+        for s in cfg.scenarios:
+            for seed in cfg.seeds:
+                path = SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir) / SUBMISSION_FILE
+                try:
+                    doc = json.loads(path.read_text())
+                    out[(name, s, seed)] = training_label("learned", doc if isinstance(doc, dict) else {})
+                except (OSError, ValueError, AttributeError, TypeError):
+                    continue
+    return out
+
+
 def _this_run(
-    episodes: list[dict[str, Any]], cfg: ReproduceConfig, names: Sequence[str]
+    episodes: list[dict[str, Any]],
+    cfg: ReproduceConfig,
+    names: Sequence[str],
+    trainings: dict[tuple[str, str, int], str | None] | None = None,
 ) -> list[dict[str, Any]]:
-    """The stored episodes of this reproduction: its competitors (latest version), seeds, budget."""
+    """The stored episodes of this reproduction: its competitors (latest version), seeds, budget,
+    and for a learned cell the training of its file in the runs folder (``trainings``)."""
+    trainings = trainings or {}
     wanted = set(names)
     latest: dict[str, tuple[int, str]] = {}
     for e in episodes:
@@ -251,6 +276,10 @@ def _this_run(
         and e["seed"] in cfg.seeds
         and e["scenario"] in cfg.scenarios
         and e["budget"] in (cfg.budget, None)
+        and (
+            e["kind"] != "learned"
+            or e.get("training") == trainings.get((e["competitor"], e["scenario"], e["seed"]))
+        )
     ]
 
 

@@ -327,3 +327,32 @@ def test_a_config_field_added_after_a_cell_was_trained_counts_at_its_default(tmp
     configs["HaDMC"][0]["lr"] = 1e-3
     evidence = claims.Evidence(cells, lambda _: 1.0, n_boot=10, seed=0, configs=configs)
     assert [c for c in evidence.confounds("HaDMC-AAE", "HaDMC", "variant") if c.startswith("lr")]
+
+
+def test_a_reproduction_reports_the_training_of_its_own_cells(tmp_path) -> None:
+    """A store shared with other submissions may hold the same competitor trained with other env
+    options: the report keeps, per learned cell, the episodes of the training its cell file declares."""
+    import json
+
+    from leaderboard.reproduce import _cell_trainings, _this_run
+
+    cfg = ReproduceConfig(budget="cpu", seeds=(0,), runs_dir=tmp_path, scenarios=("SA1",))
+    cdir = SweepCell("HPPO", "SA1", 0, "cpu").directory(tmp_path)
+    cdir.mkdir(parents=True)
+    (cdir / SUBMISSION_FILE).write_text(
+        json.dumps({"env": {"reward": "sparse"}, "train_distribution": "split"})
+    )
+    trainings = _cell_trainings(cfg, ["HPPO", "GRD"])
+    assert trainings == {("HPPO", "SA1", 0): "split, reward=sparse"}
+    own = [{**e, "training": "split, reward=sparse"} for e in _episodes("HPPO", lambda s, k: 1.0)]
+    other = [
+        {**e, "training": "generator, reward=sparse", "submission_id": 1}
+        for e in _episodes("HPPO", lambda s, k: 2.0)
+    ]
+    grd = [{**e, "kind": "heuristic", "budget": None} for e in _episodes("GRD", lambda s, k: 1.0)]
+    kept = _this_run(own + other + grd, cfg, ["HPPO", "GRD"], trainings)
+    assert {(e["competitor"], e.get("training")) for e in kept} == {
+        ("HPPO", "split, reward=sparse"),
+        ("GRD", None),
+    }
+    assert all(e["scenario"] == "SA1" for e in kept)
