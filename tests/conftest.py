@@ -32,3 +32,15 @@ def hand_deployment(
 @pytest.fixture
 def hand() -> Deployment:
     return hand_deployment()
+
+
+@pytest.fixture
+def one_torch_thread():
+    """torch on one CPU thread for the test, as the trainings run (restored afterwards); a module
+    asks for it with ``pytestmark = pytest.mark.usefixtures("one_torch_thread")``."""
+    import torch
+
+    before = torch.get_num_threads()
+    torch.set_num_threads(1)
+    yield
+    torch.set_num_threads(before)

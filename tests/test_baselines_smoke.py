@@ -23,12 +23,7 @@ SMOKE = Budget("smoke", 800, "a few hundred steps (HaDMC: 500 of R_pi, then 300)
 CPU = TrainOptions(device="cpu", progress=False)
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 @pytest.mark.parametrize("name", LEARNED)

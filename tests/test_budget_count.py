@@ -33,7 +33,6 @@ from collections.abc import Iterator
 from typing import Any
 
 import pytest
-import torch
 
 import baselines.common.evaluation as evaluation
 from drone_charger_marl.env import DroneChargerParallelEnv
@@ -45,12 +44,7 @@ EXPECTED = ("HaDMC", "HaDMC-AAE", "HaDMC-ML", "DQN", "TD3", "PPO-Mask", "HPPO", 
 LEARNED = [n for n in competitor_names() if get_competitor(n).is_learned]
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 class StepCounter:

@@ -27,12 +27,7 @@ from leaderboard.competitors import get_competitor
 NAMES = ("HPPO", "PPO-Mask")
 
 
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 def tiny(name: str, steps: int = 301, **overrides) -> PPOConfig:

@@ -4,20 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import torch
 from stable_baselines3.common.vec_env import DummyVecEnv, VecCheckNan, VecMonitor
 
 from drone_charger_marl.errors import ConfigError, InvalidActionError
 from drone_charger_marl.joint import BoxJointActions, DiscreteJointActions, JointEnv
 from drone_charger_marl.sb3_vec import SB3JointVecEnv
 
-
-@pytest.fixture(autouse=True)
-def _one_thread():
-    before = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(before)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")
 
 
 # ----------------------------------------------------------------------------------- SB3 adapter
