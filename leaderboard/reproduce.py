@@ -20,7 +20,7 @@ import pathlib
 import platform
 import subprocess
 from collections import Counter
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 import numpy as np
@@ -233,22 +233,29 @@ def write_cells_archive(runs_dir: pathlib.Path, path: pathlib.Path) -> int:
     return len(cells)
 
 
+def _learned_cells(
+    cfg: ReproduceConfig, names: Sequence[str], scenarios: Sequence[str] | None = None
+) -> Iterator[tuple[str, str, int, pathlib.Path]]:
+    """(competitor, scenario, seed, cell folder) of every learned cell of this reproduction."""
+    for name in names:
+        if not get_competitor(name).is_learned:
+            continue
+        for s in cfg.scenarios if scenarios is None else scenarios:
+            for seed in cfg.seeds:
+                yield name, s, seed, SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir)
+
+
 def _cell_trainings(cfg: ReproduceConfig, names: Sequence[str]) -> dict[tuple[str, str, int], str | None]:
     """(competitor, scenario, seed) -> the ``training_label`` of each learned cell's file in the runs
     folder: the one training of that cell that this reproduction reports (a store shared with other
     submissions may hold the same competitor trained with other env options)."""
     out: dict[tuple[str, str, int], str | None] = {}
-    for name in names:
-        if not get_competitor(name).is_learned:
+    for name, s, seed, cdir in _learned_cells(cfg, names):
+        try:
+            doc = json.loads((cdir / SUBMISSION_FILE).read_text())
+            out[(name, s, seed)] = training_label("learned", doc if isinstance(doc, dict) else {})
+        except (OSError, ValueError, AttributeError, TypeError):
             continue
-        for s in cfg.scenarios:
-            for seed in cfg.seeds:
-                path = SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir) / SUBMISSION_FILE
-                try:
-                    doc = json.loads(path.read_text())
-                    out[(name, s, seed)] = training_label("learned", doc if isinstance(doc, dict) else {})
-                except (OSError, ValueError, AttributeError, TypeError):
-                    continue
     return out
 
 
@@ -300,17 +307,12 @@ def _reward_curves(
     """competitor -> scenario -> one (steps, returns) per seed, for the learned competitors' finished
     cells (those with a submission: a run still training elsewhere is left out)."""
     out: dict[str, dict[str, list[tuple[np.ndarray, np.ndarray]]]] = {}
-    for name in names:
-        if not get_competitor(name).is_learned:
-            continue
-        for s in scenarios:
-            for seed in cfg.seeds:
-                cdir = SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir)
-                path = cdir / "metrics.csv"
-                if path.is_file() and (cdir / SUBMISSION_FILE).is_file():
-                    curve = read_curve(path)
-                    if curve[0].size:
-                        out.setdefault(name, {}).setdefault(s, []).append(curve)
+    for name, s, _seed, cdir in _learned_cells(cfg, names, scenarios):
+        path = cdir / "metrics.csv"
+        if path.is_file() and (cdir / SUBMISSION_FILE).is_file():
+            curve = read_curve(path)
+            if curve[0].size:
+                out.setdefault(name, {}).setdefault(s, []).append(curve)
     return out
 
 
@@ -324,23 +326,20 @@ def _training_configs(cfg: ReproduceConfig, names: Sequence[str]) -> dict[str, l
     from hadmc.config import HaDMCConfig
 
     out: dict[str, list[dict[str, Any]]] = {}
-    for name in names:
-        if not get_competitor(name).is_learned:
+    for name, _s, _seed, cdir in _learned_cells(cfg, names):
+        path = cdir / "config.json"
+        if not path.is_file():
             continue
-        for s in cfg.scenarios:
-            for seed in cfg.seeds:
-                path = SweepCell(name, s, seed, cfg.budget).directory(cfg.runs_dir) / "config.json"
-                if path.is_file():
-                    try:
-                        config = json.loads(path.read_text()).get("config")
-                    except (json.JSONDecodeError, AttributeError):
-                        config = None
-                    if isinstance(config, dict):
-                        try:
-                            config = HaDMCConfig.from_dict(config).to_dict()
-                        except (ConfigError, TypeError):
-                            pass
-                        out.setdefault(name, []).append(config)
+        try:
+            config = json.loads(path.read_text()).get("config")
+        except (json.JSONDecodeError, AttributeError):
+            config = None
+        if isinstance(config, dict):
+            try:
+                config = HaDMCConfig.from_dict(config).to_dict()
+            except (ConfigError, TypeError):
+                pass
+            out.setdefault(name, []).append(config)
     return out
 
 
