@@ -118,21 +118,6 @@ def checkpoint_digests(checkpoints: Mapping[str, str | None]) -> dict[str, str]:
     }
 
 
-def play_split(
-    competitor: Competitor,
-    scenario: str,
-    split: str,
-    seed: int,
-    checkpoint: str | None,
-    progress: bool = False,
-) -> list[dict[str, Any]]:
-    """One fresh policy from ``checkpoint`` played on every deployment of (scenario, split): the
-    re-run of a submission's episodes."""
-    return play_policy(
-        competitor.make_policy(scenario, checkpoint), competitor, scenario, split, seed, progress
-    )
-
-
 def play_policy(
     policy: Any, competitor: Competitor, scenario: str, split: str, seed: int, progress: bool = False
 ) -> list[dict[str, Any]]:
@@ -239,11 +224,14 @@ def rerun_registered(
             paths[scenario] = str(files[sha])
     who = f"{competitor.name} {competitor.version}"
     rerun: dict[tuple[str, str], list[dict[str, Any]]] = {}
+    records: list[dict[str, Any]] = []
     for res in verified.document["results"]:
         scenario, split = res["scenario"], res["split"]
         ckpt = paths[scenario]
         try:
-            rerun[(scenario, split)] = play_split(competitor, scenario, split, verified.seed, ckpt)
+            policy = competitor.make_policy(scenario, ckpt)
+            records.append(training_record(policy))
+            rerun[(scenario, split)] = play_policy(policy, competitor, scenario, split, verified.seed)
         except Exception as e:  # a checkpoint of another competitor, a policy that crashes: one line
             detail = " ".join(str(e).split())[:300]
             source = f" from {ckpt}" if ckpt else ""
@@ -251,4 +239,20 @@ def rerun_registered(
                 f"re-running {who}{source} on {scenario}/{split} failed: {type(e).__name__}: {detail}"
             ) from None
     check_rerun(verified, rerun, who + (" from the submitted checkpoints" if competitor.is_learned else ""))
+    if competitor.is_learned:
+        _check_training_fields(verified.document, submission_fields(competitor, records), who)
     return dataclasses.replace(verified, verification=RERUN)
+
+
+def _check_training_fields(document: Mapping[str, Any], recorded: Mapping[str, Any], who: str) -> None:
+    """Refuse a learned submission whose ``env`` / ``train_distribution`` are not what its checkpoints
+    say they were trained with: the board keys its rows by them (``verify.training_label``), and the
+    traces alone cannot tell (the re-run takes the env options from the checkpoint)."""
+    for field in ("env", "train_distribution"):
+        claimed = document.get(field, {} if field == "env" else "split")
+        if claimed != recorded[field]:
+            raise SubmissionError(
+                f"submission field {field!r} ({_safe_repr(claimed)}) is not what the checkpoints of {who} "
+                f"were trained with ({_safe_repr(recorded[field])}); the board shows how a submission "
+                "was trained from these fields, so they must be the ones `dcmarl evaluate` wrote."
+            )

@@ -198,6 +198,32 @@ def test_checkpoints_dir_with_the_right_checkpoint_is_replayed_and_re_run(
     assert rows_by_name(db)["HaDMC"].verification == RERUN
 
 
+@pytest.mark.parametrize(
+    "field, claimed",
+    [
+        ("train_distribution", "generator"),
+        ("env", {"observation": "relative"}),
+        ("env", {"reward": "rate"}),
+    ],
+)
+def test_training_fields_other_than_the_checkpoints_are_refused(
+    hadmc, reference, db, tmp_path, capsys, field, claimed
+):
+    """The traces re-run, but the board would show (and key the row by) a training the checkpoint
+    did not have: refused, naming the field, the store unchanged."""
+    ckdir = tmp_path / "ck"
+    ckdir.mkdir()
+    shutil.copy(reference, ckdir / "policy.pt")
+    relabelled = copy.deepcopy(hadmc)
+    relabelled[field] = claimed
+    err = refused(
+        ["submit", _write(relabelled, tmp_path / "r.json"), "--checkpoints", str(ckdir)], db, capsys
+    )
+    assert f"submission field {field!r}" in err and "is not what the checkpoints of HaDMC 2.0" in err
+    # the same file as evaluate wrote it is accepted
+    accepted(["submit", _write(hadmc, tmp_path / "h.json"), "--checkpoints", str(ckdir)], db, capsys)
+
+
 def _perturbed(reference: pathlib.Path, path: pathlib.Path) -> pathlib.Path:
     """Another valid HaDMC SA1 checkpoint: the reference with noise on every weight matrix."""
     import torch
