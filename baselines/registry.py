@@ -17,7 +17,7 @@ from typing import Any
 
 from drone_charger_marl.episodes import Policy
 from drone_charger_marl.errors import CheckpointError, UnknownNameError
-from drone_charger_marl.protocol import Budget, Competitor, TrainOptions
+from drone_charger_marl.protocol import Budget, Competitor, TrainOptions, get_budget
 
 VERSION = "1.0"
 CHECKPOINT_DIR = pathlib.Path(__file__).parent / "checkpoints"
@@ -82,6 +82,42 @@ def _hyar_train(
     )
 
 
+def _sb3_changes(name: str, checkpoint: str, budget: str) -> dict[str, tuple[Any, Any]]:
+    from baselines import sb3_agents
+    from baselines.common.budget import checkpoint_config_changes
+
+    registered = sb3_agents.budget_config(name, budget, get_budget(budget).env_steps)
+    return checkpoint_config_changes(checkpoint, sb3_agents.POLICY_KIND, registered)
+
+
+RECORDED_PPO_FIELDS = ("reward", "observation", "train_distribution")
+"""PPO config fields a submission records as its ``env`` and ``train_distribution`` (ppo/policy.py):
+shown on the board, so free to differ from the registered values."""
+
+
+def _ppo_changes(name: str, checkpoint: str, budget: str) -> dict[str, tuple[Any, Any]]:
+    """The registered config is built with the checkpoint's recorded options, so that the defaults
+    an option brings (``reward="rate"``: ``reward_scale`` 1) are the registered ones for it."""
+    from baselines.common.budget import config_changes
+    from baselines.common.checkpoint import load_checkpoint
+    from baselines.ppo import config
+    from baselines.ppo.train import POLICY_KIND
+
+    trained = load_checkpoint(checkpoint, (POLICY_KIND,))["config"]
+    options = {f: trained[f] for f in RECORDED_PPO_FIELDS if f in trained}
+    registered = config.budget_config(budget, get_budget(budget).env_steps, name, **options)
+    return config_changes(trained, registered)
+
+
+def _hyar_changes(checkpoint: str, budget: str) -> dict[str, tuple[Any, Any]]:
+    from baselines.common.budget import checkpoint_config_changes
+    from baselines.hyar import config
+    from baselines.hyar.train import POLICY_KIND
+
+    registered = config.budget_config(budget, get_budget(budget).env_steps)
+    return checkpoint_config_changes(checkpoint, POLICY_KIND, registered)
+
+
 @dataclasses.dataclass(frozen=True)
 class Baseline:
     """One baseline: its description, and how to load and train it."""
@@ -90,6 +126,8 @@ class Baseline:
     load: Callable[[str, str], Policy]
     """``load(scenario, checkpoint)``."""
     train: Callable[[str, Budget, int, pathlib.Path, TrainOptions], pathlib.Path]
+    config_changes: Callable[[str, str], dict[str, tuple[Any, Any]]]
+    """``config_changes(checkpoint, budget)``: ``Competitor.config_changes``."""
     version: str = VERSION
     """The leaderboard row's version (bumped when the algorithm changes)."""
 
@@ -99,28 +137,33 @@ BASELINES: dict[str, Baseline] = {
         "SB3 DQN on Discrete(2m x 3): joint action x time {4, 6, 8} (the paper's adaptation).",
         functools.partial(_sb3_load, "DQN"),
         functools.partial(_sb3_train, "DQN"),
+        functools.partial(_sb3_changes, "DQN"),
     ),
     "TD3": Baseline(
         "SB3 TD3 on Box(-1, 1, (2,)): first output discretised into 2m joint actions (the paper's adaptation).",
         functools.partial(_sb3_load, "TD3"),
         functools.partial(_sb3_train, "TD3"),
+        functools.partial(_sb3_changes, "TD3"),
     ),
     "PPO-Mask": Baseline(
         "PPO (baselines.ppo) on Discrete(2m x 3): joint action x time {4, 6, 8}, masked categorical (not in the paper).",
         functools.partial(_ppo_load, "PPO-Mask"),
         functools.partial(_ppo_train, "PPO-Mask"),
+        functools.partial(_ppo_changes, "PPO-Mask"),
         "2.0",
     ),
     "HPPO": Baseline(
         "HPPO (Fan et al. 2019) on baselines.ppo: masked categorical over 2m + Beta time per action type.",
         functools.partial(_ppo_load, "HPPO"),
         functools.partial(_ppo_train, "HPPO"),
+        functools.partial(_ppo_changes, "HPPO"),
         "2.0",
     ),
     "HyAR": Baseline(
         "HyAR (Li et al. 2022): TD3 in a learned latent action space (table + conditional VAE + dynamics).",
         _hyar_load,
         _hyar_train,
+        _hyar_changes,
     ),
 }
 COMPETITOR_NAMES = tuple(BASELINES)
@@ -182,6 +225,7 @@ def competitors() -> list[Competitor]:
             train=functools.partial(train, name),
             reference_checkpoint=functools.partial(reference_checkpoint, name),
             knowledge="none",
+            config_changes=baseline.config_changes,
         )
         for name, baseline in BASELINES.items()
     ]

@@ -227,6 +227,12 @@ class Competitor:
     reference_checkpoint: Callable[[str], str | None] | None = None
     knowledge: str | None = None
     """What it uses beyond the observations: one of ``KNOWLEDGE``; required."""
+    config_changes: Callable[[str, str], Mapping[str, tuple[Any, Any]]] | None = None
+    """Learned, optional: ``config_changes(checkpoint, budget)`` -> field -> (trained, registered)
+    for each config field where the checkpoint's run is not this competitor's registered config at
+    ``budget`` (what ``dcmarl train --set`` changed, another budget's lengths), run settings and the
+    env options a submission records apart excepted. ``evaluate`` and the re-run of a submission
+    refuse a checkpoint with any: a registered name is its registered config."""
 
     def __post_init__(self) -> None:
         check_name(self.name)
@@ -245,7 +251,7 @@ class Competitor:
             raise ConfigError(
                 f"knowledge ({self.knowledge!r}) of competitor {self.name!r} must be one of {list(KNOWLEDGE)}."
             )
-        for field in ("make_policy", "train", "reference_checkpoint"):
+        for field in ("make_policy", "train", "reference_checkpoint", "config_changes"):
             value = getattr(self, field)
             if value is not None and not callable(value):
                 raise ConfigError(f"{field} ({value!r}) of competitor {self.name!r} must be callable.")

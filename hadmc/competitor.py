@@ -73,6 +73,16 @@ def train(
     ).policy_path
 
 
+def config_changes(variant: str, checkpoint: str, budget: str) -> dict[str, tuple[Any, Any]]:
+    """``Competitor.config_changes``: where ``checkpoint``'s config is not ``variant``'s at ``budget``."""
+    from baselines.common.budget import checkpoint_config_changes
+    from drone_charger_marl.protocol import get_budget
+    from hadmc.policy import POLICY_KIND
+
+    registered = budget_config(budget, get_budget(budget).env_steps, _check_variant(variant))
+    return checkpoint_config_changes(checkpoint, POLICY_KIND, registered)
+
+
 DESCRIPTIONS = {
     "full": "HaDMC: TD3 latent policy + embedding table + AAE decoder with mutual learning (paper).",
     "no_aae": "HaDMC-AAE ablation: no AAE, the latent x is the time itself.",
@@ -94,6 +104,7 @@ def competitors() -> list[Competitor]:
             train=functools.partial(train, variant),
             reference_checkpoint=functools.partial(reference_checkpoint, variant),
             knowledge="none",
+            config_changes=functools.partial(config_changes, variant),
         )
         for variant, name in VARIANT_NAMES.items()
     ]

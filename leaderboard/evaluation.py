@@ -78,6 +78,9 @@ def evaluate(
     if not scenarios:
         raise ConfigError("scenarios (empty) must name at least one scenario.")
     checkpoints = {s: competitor.resolve_checkpoint(s, checkpoint) for s in scenarios}
+    problem = registered_config_problem(competitor, checkpoints, budget)
+    if problem:
+        raise ConfigError(problem)
     policies = {s: competitor.make_policy(s, checkpoints[s]) for s in scenarios}
     results = [
         {
@@ -105,6 +108,34 @@ def evaluate(
         # SPEC v1.1 env / train_distribution: what each policy says it was trained with (protocol.py)
         sub.update(submission_fields(competitor, [training_record(policies[s]) for s in scenarios]))
     return sub
+
+
+def registered_config_problem(
+    competitor: Competitor, checkpoints: Mapping[str, str | None], budget: str | None
+) -> str | None:
+    """Why the ``checkpoints`` of a learned ``competitor`` are not its registered config at ``budget``
+    (``Competitor.config_changes``: a ``--set`` of a learner setting, another budget's run), or None.
+    Nothing is compared without a budget (the row's budget is then ``-``, never a named one's) or for
+    a competitor that gives no ``config_changes``."""
+    if not competitor.is_learned or budget is None or competitor.config_changes is None:
+        return None
+    for scenario, path in checkpoints.items():
+        if path is None:
+            continue
+        changes = competitor.config_changes(path, budget)
+        if changes:
+            listed = ", ".join(
+                f"{k}={_safe_repr(got, 40)} (registered: {_safe_repr(want, 40)})"
+                for k, (got, want) in list(changes.items())[:3]
+            )
+            more = f" and {len(changes) - 3} more" if len(changes) > 3 else ""
+            return (
+                f"the {scenario} checkpoint ({path}) was not trained with {competitor.name} "
+                f"{competitor.version}'s config at budget {budget!r}: {listed}{more}; a registered name "
+                "stands for its registered config (docs/protocol.md, 'Registered configs'): evaluate it "
+                "at the budget it was trained at, or register the changed learner under its own name."
+            )
+    return None
 
 
 def checkpoint_digests(checkpoints: Mapping[str, str | None]) -> dict[str, str]:
@@ -229,15 +260,19 @@ def rerun_registered(
         scenario, split = res["scenario"], res["split"]
         ckpt = paths[scenario]
         try:
-            policy = competitor.make_policy(scenario, ckpt)
-            records.append(training_record(policy))
-            rerun[(scenario, split)] = play_policy(policy, competitor, scenario, split, verified.seed)
+            problem = registered_config_problem(competitor, {scenario: ckpt}, verified.budget)
+            if problem is None:
+                policy = competitor.make_policy(scenario, ckpt)
+                records.append(training_record(policy))
+                rerun[(scenario, split)] = play_policy(policy, competitor, scenario, split, verified.seed)
         except Exception as e:  # a checkpoint of another competitor, a policy that crashes: one line
             detail = " ".join(str(e).split())[:300]
             source = f" from {ckpt}" if ckpt else ""
             raise SubmissionError(
                 f"re-running {who}{source} on {scenario}/{split} failed: {type(e).__name__}: {detail}"
             ) from None
+        if problem:
+            raise SubmissionError(problem)
     check_rerun(verified, rerun, who + (" from the submitted checkpoints" if competitor.is_learned else ""))
     if competitor.is_learned:
         _check_training_fields(verified.document, submission_fields(competitor, records), who)

@@ -458,7 +458,12 @@ def test_dcmarl_train_with_the_options_and_a_submission_that_records_them(tmp_pa
         "env": {"reward": "rate", "observation": "relative"},
         "train_distribution": "generator",
     }
-    sub = evaluate(comp, ["SA1"], checkpoint=policy_path, budget="smoke", progress=False)
+    # generator_deployments=30 (for speed) is a change of HPPO's config, so the run is not HPPO at
+    # `smoke` (docs/protocol.md, "Registered configs"); the env options alone are not
+    only = r"HPPO 2\.0's config at budget 'smoke': generator_deployments=30 \(registered: 4000\); "
+    with pytest.raises(ConfigError, match=only):
+        evaluate(comp, ["SA1"], checkpoint=policy_path, budget="smoke", progress=False)
+    sub = evaluate(comp, ["SA1"], checkpoint=policy_path, budget=None, progress=False)
     assert (
         sub["env"] == {"reward": "rate", "observation": "relative"}
         and sub["train_distribution"] == "generator"
@@ -466,7 +471,7 @@ def test_dcmarl_train_with_the_options_and_a_submission_that_records_them(tmp_pa
     assert verify_submission(sub).episodes
     default = PPORun("PPO-Mask", "SA1", tiny("PPO-Mask", 100), 0, tmp_path / "default").train()
     sub = evaluate(
-        get_competitor("PPO-Mask"), ["SA1"], checkpoint=str(default), budget="smoke", progress=False
+        get_competitor("PPO-Mask"), ["SA1"], checkpoint=str(default), budget=None, progress=False
     )
     assert (sub["env"], sub["train_distribution"]) == ({"reward": "sparse"}, "split")
     from drone_charger_marl.env import DroneChargerParallelEnv

@@ -256,12 +256,20 @@ def test_checkpoints_dir_with_a_different_checkpoint_is_refused(hadmc, reference
         ["submit", _write(claims_other, tmp_path / "o.json"), "--checkpoints", str(ckdir)], db, capsys
     )
     assert "not what re-running HaDMC 2.0 from the submitted checkpoints gives" in err
-    # a file another competitor wrote: its loader refuses it, in one line
+    # an ablation's file: its config is another variant's, in one line
     ml = pathlib.Path(get_competitor("HaDMC-ML").resolve_checkpoint(SCENARIO))
     shutil.copy(ml, ckdir / "ml.pt")
     claims_other["checkpoints"] = {SCENARIO: file_sha256(ml)}
     err = refused(
         ["submit", _write(claims_other, tmp_path / "m.json"), "--checkpoints", str(ckdir)], db, capsys
+    )
+    assert "not trained with HaDMC 2.0's config" in err and "variant='no_ml' (registered: 'full')" in err
+    # a file another learner wrote: refused, in one line
+    hppo = pathlib.Path(get_competitor("HPPO").resolve_checkpoint(SCENARIO))
+    shutil.copy(hppo, ckdir / "hppo.pt")
+    claims_other["checkpoints"] = {SCENARIO: file_sha256(hppo)}
+    err = refused(
+        ["submit", _write(claims_other, tmp_path / "p.json"), "--checkpoints", str(ckdir)], db, capsys
     )
     assert "re-running HaDMC 2.0 from" in err and "failed: CheckpointError" in err
 
