@@ -18,7 +18,7 @@ import torch
 from baselines.common.checkpoint import load_checkpoint, save_checkpoint
 from baselines.common.device import select_device, set_torch_threads
 from baselines.common.logger import RunLogger
-from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop
+from baselines.common.loop import LoopConfig, LoopState, OffPolicyLoop, resume_loop, run_payload
 from baselines.common.seeding import Generators, make_generators
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import CheckpointError, ConfigError
@@ -95,17 +95,7 @@ def train_hadmc(
 
     def save_run(loop_state: dict[str, Any]) -> None:
         save_checkpoint(
-            ckpt_path,
-            RUN_KIND,
-            {
-                "scenario": scenario,
-                "seed": seed,
-                "config": cfg.to_dict(),
-                "agent": agent.state_dict(),
-                "replay": replay.state_dict(),
-                "generators": gens.state_dict(),
-                "loop": loop_state,
-            },
+            ckpt_path, RUN_KIND, run_payload(scenario, seed, cfg, agent, replay, gens, loop_state)
         )
 
     def save_best(scalars: dict[str, float]) -> None:
@@ -120,19 +110,16 @@ def train_hadmc(
             {"step": loop.state.steps, "seed": seed, **scalars},
         )
 
+    def make_loop(logger: RunLogger) -> OffPolicyLoop:
+        return OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
+
     if saved is None:
         if cfg.uses_aae:
             _pretrain_decoder(agent, env, cfg, gens, dev, out, seed)
-        logger = RunLogger(out)
-        loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
+        loop = make_loop(RunLogger(out))
         save_run(loop.state_dict())  # the decoder phase is never redone after this point
     else:
-        agent.load_state_dict(saved["agent"])
-        replay.load_state_dict(saved["replay"])
-        gens.load_state_dict(saved["generators"])
-        logger = RunLogger(out, resume_step=int(saved["loop"]["counters"]["steps"]))
-        loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
-        loop.load_state_dict(saved["loop"])
+        loop = resume_loop(saved, agent, replay, gens, out, make_loop)
     try:
         state = loop.run(progress=progress) if loop.state.steps < loop_cfg.total_steps else loop.state
     finally:

@@ -470,9 +470,7 @@ def test_dcmarl_train_with_the_options_and_a_submission_that_records_them(tmp_pa
     )
     assert verify_submission(sub).episodes
     default = PPORun("PPO-Mask", "SA1", tiny("PPO-Mask", 100), 0, tmp_path / "default").train()
-    sub = evaluate(
-        get_competitor("PPO-Mask"), ["SA1"], checkpoint=str(default), budget=None, progress=False
-    )
+    sub = evaluate(get_competitor("PPO-Mask"), ["SA1"], checkpoint=str(default), budget=None, progress=False)
     assert (sub["env"], sub["train_distribution"]) == ({"reward": "sparse"}, "split")
     from drone_charger_marl.env import DroneChargerParallelEnv
 

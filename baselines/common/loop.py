@@ -22,7 +22,8 @@ counters below. With the vector env they are taken at the first loop step after 
 ``checkpoint_every`` steps, with the vector env's whole state (``JointVectorEnv.state_dict``:
 episodes in progress and deployment draws included) and the running episode sums. Either way
 a resumed run repeats the uninterrupted one exactly (on CPU), and a kill loses at most the steps
-since the last checkpoint.
+since the last checkpoint. ``run_payload`` is what such a checkpoint holds and ``resume_loop``
+rebuilds the loop from it, for every learner on this loop (HaDMC, HyAR).
 """
 
 from __future__ import annotations
@@ -389,3 +390,43 @@ def arrays_of(x: Any) -> Any:
     if isinstance(x, dict):
         return {k: arrays_of(v) for k, v in x.items()}
     return x
+
+
+def run_payload(
+    scenario: str,
+    seed: int,
+    cfg: Any,
+    agent: Any,
+    replay: ReplayBuffer,
+    gens: Generators,
+    loop: dict[str, Any],
+) -> dict[str, Any]:
+    """What an off-policy run's ``checkpoint.pt`` holds (HaDMC, HyAR): the run's identity and config,
+    the agent, the replay buffer, the generators and ``OffPolicyLoop.state_dict()``."""
+    return {
+        "scenario": scenario,
+        "seed": seed,
+        "config": cfg.to_dict(),
+        "agent": agent.state_dict(),
+        "replay": replay.state_dict(),
+        "generators": gens.state_dict(),
+        "loop": loop,
+    }
+
+
+def resume_loop(
+    saved: dict[str, Any],
+    agent: Any,
+    replay: ReplayBuffer,
+    gens: Generators,
+    out: Any,
+    make_loop: Callable[[RunLogger], OffPolicyLoop],
+) -> OffPolicyLoop:
+    """The loop of a ``run_payload`` checkpoint: agent, replay and generators loaded, a logger that
+    drops the rows logged after the checkpoint, and the loop's counters and env state restored."""
+    agent.load_state_dict(saved["agent"])
+    replay.load_state_dict(saved["replay"])
+    gens.load_state_dict(saved["generators"])
+    loop = make_loop(RunLogger(out, resume_step=int(saved["loop"]["counters"]["steps"])))
+    loop.load_state_dict(saved["loop"])
+    return loop

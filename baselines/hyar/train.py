@@ -18,7 +18,7 @@ import torch
 from baselines.common.checkpoint import load_checkpoint, save_checkpoint
 from baselines.common.device import select_device
 from baselines.common.logger import RunLogger
-from baselines.common.loop import LoopConfig, OffPolicyLoop
+from baselines.common.loop import LoopConfig, OffPolicyLoop, resume_loop, run_payload
 from baselines.common.replay import ReplayBuffer
 from baselines.common.seeding import make_generators
 from baselines.common.splits import train_eval_split
@@ -113,34 +113,18 @@ def train(
     )
 
     def save_run(loop_state: dict[str, Any]) -> None:
-        save_checkpoint(
-            ckpt,
-            RUN_KIND,
-            {
-                "scenario": scenario,
-                "seed": seed,
-                "config": cfg.to_dict(),
-                "agent": agent.state_dict(),
-                "replay": replay.state_dict(),
-                "generators": gens.state_dict(),
-                "loop": loop_state,
-            },
-        )
+        save_checkpoint(ckpt, RUN_KIND, run_payload(scenario, seed, cfg, agent, replay, gens, loop_state))
 
     def save_best(scalars: dict[str, float]) -> None:
         save_policy(out / "policy.pt", agent, cfg, scenario, obs_dim, {"step": loop.state.steps, **scalars})
 
+    def make_loop(logger: RunLogger) -> OffPolicyLoop:
+        return OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
+
     if saved is None:
-        loop = OffPolicyLoop(
-            env, agent, replay, loop_cfg, gens, RunLogger(out), eval_deps, save_run, save_best, seed
-        )
+        loop = make_loop(RunLogger(out))
     else:
-        agent.load_state_dict(saved["agent"])
-        replay.load_state_dict(saved["replay"])
-        gens.load_state_dict(saved["generators"])
-        logger = RunLogger(out, resume_step=int(saved["loop"]["counters"]["steps"]))
-        loop = OffPolicyLoop(env, agent, replay, loop_cfg, gens, logger, eval_deps, save_run, save_best, seed)
-        loop.load_state_dict(saved["loop"])
+        loop = resume_loop(saved, agent, replay, gens, out, make_loop)
     try:
         state = loop.run(progress=progress) if loop.state.steps < cfg.total_steps else loop.state
     finally:
