@@ -275,7 +275,11 @@ def rerun_registered(
             raise SubmissionError(problem)
     check_rerun(verified, rerun, who + (" from the submitted checkpoints" if competitor.is_learned else ""))
     if competitor.is_learned:
-        _check_training_fields(verified.document, submission_fields(competitor, records), who)
+        try:
+            recorded = submission_fields(competitor, records)
+        except ConfigError as e:  # checkpoints of one submission trained differently
+            raise SubmissionError(str(e)) from None
+        _check_training_fields(verified.document, recorded, who)
     return dataclasses.replace(verified, verification=RERUN)
 
 

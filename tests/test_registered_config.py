@@ -107,3 +107,18 @@ def test_config_changes_compares_saved_configs_as_json_and_skips_run_settings():
     assert config_changes(rate, budget_config("cpu", 40_000, "HPPO", reward="rate")) == {}
     changed_default = dataclasses.replace(registered, generator_deployments=7)
     assert "generator_deployments" in config_changes(saved, changed_default)
+
+
+def test_checkpoints_of_one_submission_trained_differently_are_refused(tmp_path):
+    """One submission has one ``env`` and one ``train_distribution``: a re-run whose checkpoints
+    record two trainings is refused as a submission error, not a crash."""
+    hppo = registry()["HPPO"]
+    honest = evaluate("HPPO", ["SA1", "SA2"], budget="cpu", progress=False)
+    ckdir = tmp_path / "ck"
+    ckdir.mkdir()
+    (ckdir / "sa1.pt").write_bytes(pathlib.Path(hppo.reference_checkpoint("SA1")).read_bytes())
+    other = _tweaked(hppo.reference_checkpoint("SA2"), ckdir / "sa2.pt", train_distribution="generator")
+    mixed = copy.deepcopy(honest)
+    mixed["checkpoints"]["SA2"] = file_sha256(other)
+    with pytest.raises(SubmissionError, match="were trained differently"):
+        verify_by_rerun(mixed, registered=registry(), checkpoint_files=checkpoint_index(ckdir))
