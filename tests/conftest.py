@@ -44,3 +44,35 @@ def one_torch_thread():
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(before)
+
+
+@pytest.fixture
+def stop_loop_at(monkeypatch):
+    """``calls = stop_loop_at(steps)``: the next ``OffPolicyLoop.run`` raises ``KeyboardInterrupt``
+    right after its first checkpoint at or past ``steps`` env steps (a kill after a save), and later
+    runs are left alone; ``calls`` lists the steps of the checkpoints it saw. For the resume tests of
+    the learners on the off-policy loop."""
+    from baselines.common import loop as loop_module
+
+    original = loop_module.OffPolicyLoop.run
+
+    def arm(steps: int) -> list[int]:
+        calls: list[int] = []
+
+        def stop_early(self, progress: bool = True):  # noqa: ANN001
+            hook = self.save_checkpoint_hook
+
+            def save_then_stop(state):  # noqa: ANN001
+                hook(state)
+                calls.append(self.state.steps)
+                if self.state.steps >= steps:
+                    raise KeyboardInterrupt
+
+            self.save_checkpoint_hook = save_then_stop
+            monkeypatch.setattr(loop_module.OffPolicyLoop, "run", original)  # one run only
+            return original(self, progress)
+
+        monkeypatch.setattr(loop_module.OffPolicyLoop, "run", stop_early)
+        return calls
+
+    return arm

@@ -69,32 +69,15 @@ def test_wrong_checkpoint_is_refused(name: str, tmp_path) -> None:
 # HPPO's and PPO-Mask's exact resume (the PPO core): tests/test_ppo_core.py.
 
 
-def test_hyar_resume_repeats_the_uninterrupted_run(tmp_path, monkeypatch) -> None:
-    from baselines.common import loop as loop_module
+def test_hyar_resume_repeats_the_uninterrupted_run(tmp_path, stop_loop_at) -> None:
     from baselines.hyar.config import budget_config
     from baselines.hyar.train import train
 
     cfg = budget_config("smoke", 450)
     train("SA1", cfg, 5, tmp_path / "a", device="cpu")
-    original = loop_module.OffPolicyLoop.run
-    calls = []
-
-    def stop_early(self, progress: bool = True):
-        hook = self.save_checkpoint_hook
-
-        def save_then_stop(state):
-            hook(state)
-            calls.append(self.state.steps)
-            if self.state.steps >= 250:
-                raise KeyboardInterrupt
-
-        self.save_checkpoint_hook = save_then_stop
-        return original(self, progress)
-
-    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", stop_early)
+    calls = stop_loop_at(250)
     with pytest.raises(KeyboardInterrupt):
         train("SA1", cfg, 5, tmp_path / "b", device="cpu")
-    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", original)
     train("SA1", cfg, 5, tmp_path / "b", device="cpu", resume=True)
     a = torch.load(tmp_path / "a" / "policy_last.pt", weights_only=True)
     b = torch.load(tmp_path / "b" / "policy_last.pt", weights_only=True)

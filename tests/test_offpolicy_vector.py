@@ -15,7 +15,6 @@ import pytest
 import torch
 
 import baselines.common.evaluation as evaluation
-from baselines.common import loop as loop_module
 from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, OffPolicyLoop
 from baselines.common.replay import ReplayBuffer
@@ -207,28 +206,12 @@ def test_hadmc_on_the_vector_env_takes_exactly_the_budget(tmp_path, count: Count
     assert result.state.updates == 2 * (88 - 3)
 
 
-def test_hadmc_vector_resume_repeats_the_uninterrupted_run(tmp_path, monkeypatch) -> None:
+def test_hadmc_vector_resume_repeats_the_uninterrupted_run(tmp_path, stop_loop_at) -> None:
     cfg = HaDMCConfig(**TINY_HADMC)
     train_hadmc("SA1", cfg, 3, tmp_path / "a", device="cpu", progress=False)
-    original = loop_module.OffPolicyLoop.run
-    saved: list[int] = []
-
-    def stop_early(self, progress: bool = True):  # noqa: ANN001
-        hook = self.save_checkpoint_hook
-
-        def save_then_stop(state):  # noqa: ANN001
-            hook(state)
-            saved.append(self.state.steps)
-            if self.state.steps >= 1000:
-                raise KeyboardInterrupt
-
-        self.save_checkpoint_hook = save_then_stop
-        return original(self, progress)
-
-    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", stop_early)
+    saved = stop_loop_at(1000)
     with pytest.raises(KeyboardInterrupt):
         train_hadmc("SA1", cfg, 3, tmp_path / "b", device="cpu", progress=False)
-    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", original)
     assert 1000 <= saved[-1] < 1303 and saved[-1] % 8 == 600 % 8  # mid-run, at a vector-step boundary
     train_hadmc("SA1", cfg, 3, tmp_path / "b", device="cpu", progress=False, resume=True)
     a = torch.load(tmp_path / "a" / "checkpoint.pt", weights_only=True)
@@ -262,30 +245,16 @@ def test_hadmc_batched_acting_obeys_the_masks_and_ranges() -> None:
 
 
 # ------------------------------------------------------------------------------ HyAR
-def test_hyar_on_the_vector_env_takes_exactly_the_budget_and_resumes(tmp_path, count, monkeypatch) -> None:
+def test_hyar_on_the_vector_env_takes_exactly_the_budget_and_resumes(tmp_path, count, stop_loop_at) -> None:
     from baselines.hyar.config import budget_config
     from baselines.hyar.train import train
 
     cfg = budget_config("smoke", 651, num_envs=4, gradient_steps=2, checkpoint_every=100)
     train("SA1", cfg, 1, tmp_path / "a", device="cpu")
     assert (count.single, count.vector) == (0, 651)
-    original = loop_module.OffPolicyLoop.run
-
-    def stop_early(self, progress: bool = True):  # noqa: ANN001
-        hook = self.save_checkpoint_hook
-
-        def save_then_stop(state):  # noqa: ANN001
-            hook(state)
-            if self.state.steps >= 400:  # past the warm-up (200) and the representation's pre-training
-                raise KeyboardInterrupt
-
-        self.save_checkpoint_hook = save_then_stop
-        return original(self, progress)
-
-    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", stop_early)
+    stop_loop_at(400)  # past the warm-up (200) and the representation's pre-training
     with pytest.raises(KeyboardInterrupt):
         train("SA1", cfg, 1, tmp_path / "b", device="cpu")
-    monkeypatch.setattr(loop_module.OffPolicyLoop, "run", original)
     train("SA1", cfg, 1, tmp_path / "b", device="cpu", resume=True)
     a = torch.load(tmp_path / "a" / "policy_last.pt", weights_only=True)
     b = torch.load(tmp_path / "b" / "policy_last.pt", weights_only=True)
