@@ -76,3 +76,39 @@ def stop_loop_at(monkeypatch):
         return calls
 
     return arm
+
+
+@pytest.fixture
+def evaluating(monkeypatch):
+    """A flag whose ``.on`` is True while ``baselines.common.evaluation.evaluate_objective`` runs
+    (the held-out evaluations, which a budget does not count), for the tests that count a learner's
+    env steps. The learners import it by name: every module holding it is patched (a wrapper left by
+    an earlier test included), and the modules first imported during the test are put back after."""
+    import functools
+    import inspect
+    import sys
+    import types
+
+    import baselines.common.evaluation as evaluation
+
+    flag = types.SimpleNamespace(on=False)
+    original = inspect.unwrap(evaluation.evaluate_objective)
+
+    @functools.wraps(original)
+    def evaluate_objective(*args, **kwargs):  # noqa: ANN002, ANN003
+        if flag.on:
+            raise AssertionError("evaluate_objective nested in itself")
+        flag.on = True
+        try:
+            return original(*args, **kwargs)
+        finally:
+            flag.on = False
+
+    for module in list(sys.modules.values()):
+        held = getattr(module, "evaluate_objective", None)
+        if callable(held) and inspect.unwrap(held) is original:
+            monkeypatch.setattr(module, "evaluate_objective", evaluate_objective)
+    yield flag
+    for module in list(sys.modules.values()):
+        if getattr(module, "evaluate_objective", None) is evaluate_objective:
+            module.evaluate_objective = original

@@ -25,16 +25,12 @@ needed; SB3's budget must be whole vector steps).
 
 from __future__ import annotations
 
-import functools
 import inspect
 import pathlib
-import sys
-from collections.abc import Iterator
 from typing import Any
 
 import pytest
 
-import baselines.common.evaluation as evaluation
 from drone_charger_marl.env import DroneChargerParallelEnv
 from drone_charger_marl.simulator import Simulator
 from drone_charger_marl.vector import JointVectorEnv, ParallelVectorEnv
@@ -50,12 +46,17 @@ pytestmark = pytest.mark.usefixtures("one_torch_thread")
 class StepCounter:
     """Env stages taken for training and for evaluation; filled by the ``steps`` fixture."""
 
-    def __init__(self) -> None:
+    def __init__(self, evaluating: Any) -> None:
         self.train = 0
         self.eval = 0
         self.sim_train = 0
         self.vector_train = 0
-        self.evaluating = False
+        self.flag = evaluating
+        """conftest's ``evaluating`` flag: on while a held-out evaluation runs."""
+
+    @property
+    def evaluating(self) -> bool:
+        return self.flag.on
 
     def add(self, n: int, vector: bool = False) -> None:
         if self.evaluating:
@@ -66,8 +67,8 @@ class StepCounter:
 
 
 @pytest.fixture
-def steps(monkeypatch) -> Iterator[StepCounter]:
-    counter = StepCounter()
+def steps(monkeypatch, evaluating) -> StepCounter:
+    counter = StepCounter(evaluating)
 
     def counting(original: Any, stages: Any, vector: bool = False) -> Any:
         def step(self: Any, *args: Any, **kwargs: Any) -> Any:
@@ -88,26 +89,7 @@ def steps(monkeypatch) -> Iterator[StepCounter]:
 
     monkeypatch.setattr(Simulator, "step", simulator_step)
 
-    original_eval = inspect.unwrap(evaluation.evaluate_objective)
-
-    @functools.wraps(original_eval)
-    def evaluate_objective(*args: Any, **kwargs: Any) -> Any:
-        assert not counter.evaluating, "evaluate_objective nested in itself"
-        counter.evaluating = True
-        try:
-            return original_eval(*args, **kwargs)
-        finally:
-            counter.evaluating = False
-
-    # The learners import it by name: patch the source (for later imports) and every module holding it.
-    for module in list(sys.modules.values()):
-        held = getattr(module, "evaluate_objective", None)
-        if callable(held) and inspect.unwrap(held) is original_eval:
-            monkeypatch.setattr(module, "evaluate_objective", evaluate_objective)
-    yield counter
-    for module in list(sys.modules.values()):  # modules first imported during the test hold the wrapper
-        if getattr(module, "evaluate_objective", None) is evaluate_objective:
-            module.evaluate_objective = original_eval
+    return counter
 
 
 def _train(name: str, budget: Budget, out: pathlib.Path) -> pathlib.Path:

@@ -4,17 +4,12 @@ resume, and the defaults' one update after every env step."""
 
 from __future__ import annotations
 
-import functools
-import inspect
-import sys
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import pytest
 import torch
 
-import baselines.common.evaluation as evaluation
 from baselines.common.logger import RunLogger
 from baselines.common.loop import LoopConfig, OffPolicyLoop
 from baselines.common.replay import ReplayBuffer
@@ -51,16 +46,15 @@ class Counter:
 
     def __init__(self) -> None:
         self.single = self.vector = self.evaluation = 0
-        self.evaluating = False
 
 
 @pytest.fixture
-def count(monkeypatch) -> Iterator[Counter]:
+def count(monkeypatch, evaluating) -> Counter:
     c = Counter()
     single, vector = DroneChargerParallelEnv.step, JointVectorEnv.step
 
     def single_step(self: Any, *args: Any, **kwargs: Any) -> Any:
-        if c.evaluating:
+        if evaluating.on:
             c.evaluation += 1
         else:
             c.single += 1
@@ -72,26 +66,7 @@ def count(monkeypatch) -> Iterator[Counter]:
 
     monkeypatch.setattr(DroneChargerParallelEnv, "step", single_step)
     monkeypatch.setattr(JointVectorEnv, "step", vector_step)
-    original = inspect.unwrap(evaluation.evaluate_objective)
-
-    @functools.wraps(original)
-    def evaluate(*args: Any, **kwargs: Any) -> Any:
-        c.evaluating = True
-        try:
-            return original(*args, **kwargs)
-        finally:
-            c.evaluating = False
-
-    # the learners import it by name: patch every module holding it (a wrapper left by an earlier
-    # test included), and afterwards the modules first imported during the test
-    for module in list(sys.modules.values()):
-        held = getattr(module, "evaluate_objective", None)
-        if callable(held) and inspect.unwrap(held) is original:
-            monkeypatch.setattr(module, "evaluate_objective", evaluate)
-    yield c
-    for module in list(sys.modules.values()):
-        if getattr(module, "evaluate_objective", None) is evaluate:
-            module.evaluate_objective = original
+    return c
 
 
 # ------------------------------------------------------------------------------ pieces
