@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 import torch
 
+from baselines.common.checkpoint import load_checkpoint
 from baselines.ppo.agent import PPOAgent
 from baselines.ppo.config import PPOConfig, budget_config, competitor_config
 from baselines.ppo.networks import ActionLayout
@@ -285,10 +286,22 @@ def test_config_refusals() -> None:
     )
 
 
+def test_a_deleted_field_in_a_saved_config_is_read_at_its_one_value_and_refused_otherwise() -> None:
+    """``time_params`` was deleted (no registered competitor used ``"action"``): the policy files
+    written before, which all say ``"type"``, still load; another value is refused, naming it."""
+    saved = budget_config("cpu", 40_000, "HPPO").to_dict() | {"time_params": "type"}
+    assert PPOConfig.from_dict(saved) == budget_config("cpu", 40_000, "HPPO")
+    with pytest.raises(ConfigError, match=r"time_params \('action'\) was deleted"):
+        PPOConfig.from_dict(saved | {"time_params": "action"})
+    shipped = get_competitor("HPPO").reference_checkpoint("SA1")
+    assert load_checkpoint(shipped, (POLICY_KIND,))["config"]["time_params"] == "type"
+    assert get_competitor("HPPO").make_policy("SA1", shipped) is not None
+
+
 # ------------------------------------------------------------------------------------ env options
 TODAY = {
     "shared": {
-        "time_params": "type", "times": (4.0, 6.0, 8.0), "use_masks": True, "hidden": (128, 128),
+        "times": (4.0, 6.0, 8.0), "use_masks": True, "hidden": (128, 128),
         "lr": 0.0003, "gamma": 0.999, "gae_lambda": 0.95, "clip": 0.2, "ent_coef": 0.01, "vf_coef": 0.5,
         "max_grad_norm": 0.5, "norm_obs": True, "norm_adv": True, "reward": "sparse", "reward_scale": 1000.0,
         "eval_deployments": 20,

@@ -26,7 +26,6 @@ from drone_charger_marl.options import check_option
 from drone_charger_marl.reward import REWARD_KINDS, check_rate
 
 ACTIONS = ("hybrid", "discrete")
-TIME_PARAMS = ("type", "action")
 REWARDS = REWARD_KINDS
 RATE_REWARD_SCALE = 1.0
 """``reward_scale`` that ``competitor_config`` / ``budget_config`` give ``reward="rate"`` unless it is
@@ -53,9 +52,6 @@ class PPOConfig:
     """``hybrid`` (HPPO): a masked categorical over the 2m joint actions plus a Beta head for the time
     (Fan et al.'s parameterised-action PPO). ``discrete`` (PPO-Mask): one masked categorical over
     Discrete(2m x len(times)), joint action x time (the paper's DQN adapter, SPEC 7)."""
-    time_params: str = "type"
-    """Hybrid only: ``type``: one Beta per action type (observe time, charge time); ``action``: one
-    Beta per joint discrete action (2m, Fan et al.'s one parameter per discrete action)."""
     times: tuple[float, ...] = C.DQN_TIMES
     """Discrete only: the times of the discrete adapter (the paper's DQN: {4, 6, 8})."""
     use_masks: bool = True
@@ -128,7 +124,6 @@ class PPOConfig:
     def __post_init__(self) -> None:
         validate.fields(self, _POSITIVE_INTS, validate.positive_int)
         validate.one_of("actions", self.actions, ACTIONS)
-        validate.one_of("time_params", self.time_params, TIME_PARAMS)
         check_option("reward", self.reward, REWARDS)
         check_option("observation", self.observation, OBSERVATIONS)
         check_option("train_distribution", self.train_distribution, C.TRAIN_DISTRIBUTIONS)
@@ -162,16 +157,28 @@ class PPOConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> PPOConfig:
+        values = dict(data)
+        for name, kept in RETIRED_FIELDS.items():  # a file written before the field was deleted
+            if name in values:
+                if values[name] != kept:
+                    raise ConfigError(
+                        f"PPO config field {name} ({values.pop(name)!r}) was deleted: only {kept!r}, "
+                        "what every registered competitor ran, is still built."
+                    )
+                del values[name]
         known = {f.name for f in dataclasses.fields(cls)}
-        unknown = sorted(set(data) - known)
+        unknown = sorted(set(values) - known)
         if unknown:
             raise ConfigError(f"unknown PPO config fields {unknown}; known: {sorted(known)}.")
-        values = dict(data)
         for name in ("hidden", "times"):
             if isinstance(values.get(name), list):
                 values[name] = tuple(values[name])
         return cls(**values)
 
+
+RETIRED_FIELDS: dict[str, Any] = {"time_params": "type"}
+"""Fields deleted because no registered competitor used their other values, with the value every
+saved config holds (``time_params="action"``, one Beta per joint action, was never registered)."""
 
 COMPETITORS: dict[str, dict[str, Any]] = {
     "HPPO": {"actions": "hybrid"},

@@ -41,8 +41,6 @@ class ActionLayout:
     hybrid: bool
     """True: choices are the 2m joint actions and the time comes from a Beta; False: choices are
     joint action x ``times`` (index = len(times) * a_dis + t, as ``DiscreteJointActions``)."""
-    per_action: bool
-    """Hybrid: one Beta per joint action (else one per action type: 0 charge, 1 observe)."""
     times: tuple[float, ...]
     time_map: TimeMap
 
@@ -51,7 +49,6 @@ class ActionLayout:
         return cls(
             m,
             cfg.actions == "hybrid",
-            cfg.time_params == "action",
             tuple(float(t) for t in cfg.times),
             TimeMap.from_params(m, params),
         )
@@ -62,9 +59,8 @@ class ActionLayout:
 
     @property
     def num_time_params(self) -> int:
-        if not self.hybrid:
-            return 0
-        return 2 * self.m if self.per_action else 2
+        """Hybrid: one Beta per action type (0 charge, 1 observe)."""
+        return 2 if self.hybrid else 0
 
     def choice_mask(self, joint_mask: np.ndarray) -> np.ndarray:
         """(..., 2m) joint mask -> (..., num_choices) bool mask of the categorical."""
@@ -73,7 +69,7 @@ class ActionLayout:
 
     def time_param(self, k: torch.Tensor) -> torch.Tensor:
         """Which Beta the time of choice ``k`` comes from."""
-        return k if self.per_action else (k >= self.m).long()
+        return (k >= self.m).long()
 
     def to_env(self, k: np.ndarray, u: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
         """Choices (B,) and Beta samples in (0, 1) (B,) -> (a_dis (B,) int64, time (B, 1) float64)."""
