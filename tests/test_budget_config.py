@@ -98,7 +98,7 @@ def test_hadmcs_cpu_config_is_the_shipped_checkpoints() -> None:
         (sb3_agents.TD3Config, "hidden", (64, 0), r"hidden \(\(64, 0\)\) must be a non-empty tuple"),
         (hadmc_config.HaDMCConfig, "target_noise", -1.0, r"target_noise \(-1.0\) must be >= 0\."),
         (sb3_agents.TD3Config, "action_noise", -1.0, r"action_noise \(-1.0\) must be a number >= 0\."),
-        (hyar_config.HyARConfig, "relabel", 1, r"relabel \(1\) must be a bool\."),
+        (ppo_config.PPOConfig, "norm_obs", 1, r"norm_obs \(1\) must be a bool\."),
     ],
 )
 def test_the_configs_share_one_validator(build, field, value, message) -> None:
@@ -106,3 +106,18 @@ def test_the_configs_share_one_validator(build, field, value, message) -> None:
     (a string or a bool is refused where a number is asked for, not a TypeError)."""
     with pytest.raises(ConfigError, match=message):
         build(**{field: value})
+
+
+def test_hyar_configs_saved_before_the_deleted_fields_still_load() -> None:
+    """``relabel`` and ``use_masks`` were deleted (no registered competitor turned them off): a saved
+    config holding them at True reads as today's, one holding False is refused, naming the field;
+    the shipped HyAR policies, written before, still load."""
+    from leaderboard.competitors import get_competitor
+
+    today = hyar_config.budget_config("cpu", 40_000)
+    saved = today.to_dict() | {"relabel": True, "use_masks": True}
+    assert hyar_config.HyARConfig.from_dict(saved) == today
+    with pytest.raises(ConfigError, match=r"relabel \(False\) was deleted"):
+        hyar_config.HyARConfig.from_dict(saved | {"relabel": False})
+    hyar = get_competitor("HyAR")
+    assert hyar.make_policy("SA1", hyar.reference_checkpoint("SA1")) is not None

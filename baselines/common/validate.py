@@ -8,7 +8,7 @@ not numbers here (``True`` is refused where an integer or a float is asked for).
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from typing import Any
 
 from drone_charger_marl.errors import ConfigError
@@ -82,3 +82,17 @@ def fields(config: Any, names: Iterable[str], check: Any, *args: Any) -> None:
     """``check(name, getattr(config, name), *args)`` for each of ``names``."""
     for name in names:
         check(name, getattr(config, name), *args)
+
+
+def without_retired(values: dict[str, Any], retired: Mapping[str, Any], what: str) -> dict[str, Any]:
+    """A saved config's ``values`` without the ``retired`` fields (deleted because no registered
+    competitor used their other values: field -> the one value every saved config holds); another
+    value of one is refused, naming it, as the code that ran it is gone. ``what``: the config's name."""
+    out = dict(values)
+    for name, kept in retired.items():
+        if name in out and out.pop(name) != kept:
+            raise ConfigError(
+                f"{what} config field {name} ({values[name]!r}) was deleted: only {kept!r}, what every "
+                "registered competitor ran, is still built."
+            )
+    return out

@@ -86,7 +86,7 @@ class HyARAgent:
         lat = self.to_latent(torch.as_tensor(v, dtype=torch.float32, device=self.device))
         e, z = lat[: self.cfg.embed_dim], lat[self.cfg.embed_dim :]
         dist = ((self.vae.codes() - e) ** 2).sum(-1)
-        if self.cfg.use_masks and mask is not None and np.any(mask):
+        if mask is not None and np.any(mask):
             dist = torch.where(
                 torch.as_tensor(np.asarray(mask, dtype=bool), device=self.device), dist, torch.inf
             )
@@ -125,7 +125,7 @@ class HyARAgent:
         e, z = lat[:, : self.cfg.embed_dim], lat[:, self.cfg.embed_dim :]
         codes = self.vae.codes()
         dist = ((codes[None, :, :] - e[:, None, :]) ** 2).sum(-1)
-        if self.cfg.use_masks and masks is not None:
+        if masks is not None:
             allowed = torch.as_tensor(np.asarray(masks, dtype=bool), device=self.device)
             allowed = allowed | ~allowed.any(dim=1, keepdim=True)  # a row that allows none: every action
             dist = torch.where(allowed, dist, torch.inf)
@@ -206,8 +206,6 @@ class HyARAgent:
     def relabel(self, batch: dict[str, torch.Tensor]) -> tuple[torch.Tensor, dict[str, float]]:
         """RSC: the sampled latent actions re-expressed in the current representation (as v)."""
         v, k, u = self._split(batch)
-        if not self.cfg.relabel:
-            return v, {}
         s, ds = batch["obs"], batch["next_obs"] - batch["obs"]
         lat = self.to_latent(v)
         e, z = lat[:, : self.cfg.embed_dim], lat[:, self.cfg.embed_dim :]

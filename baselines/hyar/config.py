@@ -82,10 +82,6 @@ class HyARConfig:
     """Latent-range constraint: the actor's [-1, 1] output maps onto the [p, 100 - p] percentile box of e and z."""
     bounds_samples: int = 5_000
     """Replay transitions used to compute that box."""
-    relabel: bool = True
-    """Representation-shift relabelling of the sampled latent actions (off: the ablation HyAR-RSC)."""
-    use_masks: bool = True
-    """Decode the discrete action by nearest embedding among the actions the env's joint mask allows."""
     total_steps: int = 200_000
     """Environment steps of training (warm-up included)."""
     eval_every: int = 5_000
@@ -112,7 +108,6 @@ class HyARConfig:
         names = ("exploration_noise", "target_noise", "target_noise_clip", "kl_weight", "dyn_weight")
         validate.fields(self, names, validate.non_negative)
         validate.percentile("latent_percentile", self.latent_percentile)
-        validate.fields(self, ("relabel", "use_masks"), validate.boolean)
         if self.warmup_steps < self.batch_size:
             raise ConfigError(
                 f"warmup_steps ({self.warmup_steps}) must be >= batch_size ({self.batch_size})."
@@ -130,17 +125,22 @@ class HyARConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> HyARConfig:
+        values = validate.without_retired(data, RETIRED_FIELDS, "HyAR")
         known = {f.name for f in dataclasses.fields(cls)}
-        if set(data) - known:
+        if set(values) - known:
             raise ConfigError(
-                f"unknown HyAR config fields {sorted(set(data) - known)}; known: {sorted(known)}."
+                f"unknown HyAR config fields {sorted(set(values) - known)}; known: {sorted(known)}."
             )
-        values = dict(data)
         for name in ("hidden", "vae_hidden"):
             if name in values:
                 values[name] = tuple(values[name])
         return cls(**values)
 
+
+RETIRED_FIELDS: dict[str, Any] = {"relabel": True, "use_masks": True}
+"""Fields deleted because no registered competitor used their other values (``validate.without_retired``):
+``relabel=False`` (HyAR without representation-shift relabelling, the paper's HyAR-RSC ablation) and
+``use_masks=False`` (nearest embedding over every action, the env's joint mask ignored)."""
 
 BUDGET_LENGTHS: dict[str, dict[str, int]] = {
     "smoke": {

@@ -47,7 +47,7 @@ class PPOAgent:
     # ------------------------------------------------------------------------------ acting
     def _tensors(self, obs: np.ndarray, mask: np.ndarray | None) -> tuple[torch.Tensor, torch.Tensor | None]:
         o = torch.as_tensor(obs, dtype=torch.float32, device=self.device)
-        if mask is None or not self.cfg.use_masks:
+        if mask is None:
             return o, None
         return o, torch.as_tensor(self.layout.choice_mask(mask), device=self.device)
 

@@ -54,8 +54,6 @@ class PPOConfig:
     Discrete(2m x len(times)), joint action x time (the paper's DQN adapter, SPEC 7)."""
     times: tuple[float, ...] = C.DQN_TIMES
     """Discrete only: the times of the discrete adapter (the paper's DQN: {4, 6, 8})."""
-    use_masks: bool = True
-    """Mask the categorical head with the env's joint mask (repeated over the times when discrete)."""
     hidden: tuple[int, ...] = (128, 128)
     """Hidden widths of the actor trunk (shared by its heads) and of the critic; tanh activations."""
     num_envs: int = 256
@@ -136,7 +134,7 @@ class PPOConfig:
             or not all(isinstance(t, (int, float)) and not isinstance(t, bool) and t >= 0 for t in self.times)
         ):
             raise ConfigError(f"times ({self.times!r}) must be a non-empty tuple of numbers >= 0.")
-        validate.fields(self, ("use_masks", "norm_obs", "norm_adv"), validate.boolean)
+        validate.fields(self, ("norm_obs", "norm_adv"), validate.boolean)
         validate.fields(self, ("lr", "gamma", "clip"), validate.unit_interval)
         validate.unit_interval("gae_lambda", self.gae_lambda, closed_low=True)
         validate.fields(self, ("ent_coef", "vf_coef", "max_grad_norm"), validate.non_negative, True)
@@ -157,15 +155,7 @@ class PPOConfig:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> PPOConfig:
-        values = dict(data)
-        for name, kept in RETIRED_FIELDS.items():  # a file written before the field was deleted
-            if name in values:
-                if values[name] != kept:
-                    raise ConfigError(
-                        f"PPO config field {name} ({values.pop(name)!r}) was deleted: only {kept!r}, "
-                        "what every registered competitor ran, is still built."
-                    )
-                del values[name]
+        values = validate.without_retired(data, RETIRED_FIELDS, "PPO")
         known = {f.name for f in dataclasses.fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
@@ -176,9 +166,10 @@ class PPOConfig:
         return cls(**values)
 
 
-RETIRED_FIELDS: dict[str, Any] = {"time_params": "type"}
+RETIRED_FIELDS: dict[str, Any] = {"time_params": "type", "use_masks": True}
 """Fields deleted because no registered competitor used their other values, with the value every
-saved config holds (``time_params="action"``, one Beta per joint action, was never registered)."""
+saved config holds (``validate.without_retired``): ``time_params="action"`` (one Beta per joint
+action) and ``use_masks=False`` (no action mask) were never registered."""
 
 COMPETITORS: dict[str, dict[str, Any]] = {
     "HPPO": {"actions": "hybrid"},
