@@ -98,7 +98,7 @@ def test_hadmcs_cpu_config_is_the_shipped_checkpoints() -> None:
         (sb3_agents.TD3Config, "hidden", (64, 0), r"hidden \(\(64, 0\)\) must be a non-empty tuple"),
         (hadmc_config.HaDMCConfig, "target_noise", -1.0, r"target_noise \(-1.0\) must be >= 0\."),
         (sb3_agents.TD3Config, "action_noise", -1.0, r"action_noise \(-1.0\) must be a number >= 0\."),
-        (ppo_config.PPOConfig, "norm_obs", 1, r"norm_obs \(1\) must be a bool\."),
+        (ppo_config.PPOConfig, "lr", True, r"lr \(True\) must be in \(0, 1\]\."),
     ],
 )
 def test_the_configs_share_one_validator(build, field, value, message) -> None:

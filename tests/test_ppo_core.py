@@ -287,10 +287,11 @@ def test_config_refusals() -> None:
 
 
 def test_a_deleted_field_in_a_saved_config_is_read_at_its_one_value_and_refused_otherwise() -> None:
-    """``time_params`` and ``use_masks`` were deleted (no registered competitor used ``"action"`` or
-    ``False``): the policy files written before, which all say ``"type"`` and ``True``, still load;
-    another value is refused, naming it."""
+    """``time_params``, ``use_masks``, ``norm_obs`` and ``norm_adv`` were deleted (no registered
+    competitor used ``"action"`` or ``False``): the policy files written before, which all say
+    ``"type"`` and ``True``, still load; another value is refused, naming it."""
     saved = budget_config("cpu", 40_000, "HPPO").to_dict() | {"time_params": "type", "use_masks": True}
+    saved |= {"norm_obs": True, "norm_adv": True}
     assert PPOConfig.from_dict(saved) == budget_config("cpu", 40_000, "HPPO")
     with pytest.raises(ConfigError, match=r"time_params \('action'\) was deleted"):
         PPOConfig.from_dict(saved | {"time_params": "action"})
@@ -306,7 +307,7 @@ TODAY = {
     "shared": {
         "times": (4.0, 6.0, 8.0), "hidden": (128, 128),
         "lr": 0.0003, "gamma": 0.999, "gae_lambda": 0.95, "clip": 0.2, "ent_coef": 0.01, "vf_coef": 0.5,
-        "max_grad_norm": 0.5, "norm_obs": True, "norm_adv": True, "reward": "sparse", "reward_scale": 1000.0,
+        "max_grad_norm": 0.5, "reward": "sparse", "reward_scale": 1000.0,
         "eval_deployments": 20,
     },
     "cpu": {"num_envs": 32, "n_steps": 16, "n_epochs": 10, "minibatch_size": 256, "total_steps": 40_000,

@@ -37,7 +37,7 @@ class PPOAgent:
         self.cfg, self.layout = cfg, layout
         self.device = torch.device("cpu") if device is None else device
         self.generator = generator  # CPU generator: the same draws on every device
-        self.normalizer = ObsNormalizer(obs_dim, cfg.norm_obs).to(device)
+        self.normalizer = ObsNormalizer(obs_dim).to(device)
         self.actor = Actor(obs_dim, layout, cfg.hidden, generator).to(device)
         self.critic = Critic(obs_dim, cfg.hidden, generator).to(device)
         self.opt = torch.optim.Adam(
@@ -118,7 +118,7 @@ class PPOAgent:
     def _step(self, mb: dict[str, torch.Tensor | None]) -> dict[str, torch.Tensor]:
         cfg = self.cfg
         adv = mb["advantage"]
-        if cfg.norm_adv and adv.numel() > 1:
+        if adv.numel() > 1:
             adv = (adv - adv.mean()) / (adv.std() + 1e-8)
         logits, alpha, beta_ = self.actor(mb["obs"], mb["mask"])
         logp_all = logits.log_softmax(-1)

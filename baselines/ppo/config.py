@@ -79,11 +79,6 @@ class PPOConfig:
     """Weight of the critic's squared error."""
     max_grad_norm: float = 0.5
     """Gradients are clipped to this global norm."""
-    norm_obs: bool = True
-    """Normalise observations by a running mean/variance (updated from every collected observation,
-    saved with the policy), then clip to [-10, 10]."""
-    norm_adv: bool = True
-    """Normalise advantages per minibatch."""
     reward: str = "sparse"
     """The env's training reward option (``sparse``: the objective at the episode's end, 0 on failure;
     ``paper``: SPEC 5's four cases; ``rate``: utility gained minus rho x time taken per stage, a
@@ -134,7 +129,6 @@ class PPOConfig:
             or not all(isinstance(t, (int, float)) and not isinstance(t, bool) and t >= 0 for t in self.times)
         ):
             raise ConfigError(f"times ({self.times!r}) must be a non-empty tuple of numbers >= 0.")
-        validate.fields(self, ("norm_obs", "norm_adv"), validate.boolean)
         validate.fields(self, ("lr", "gamma", "clip"), validate.unit_interval)
         validate.unit_interval("gae_lambda", self.gae_lambda, closed_low=True)
         validate.fields(self, ("ent_coef", "vf_coef", "max_grad_norm"), validate.non_negative, True)
@@ -166,10 +160,17 @@ class PPOConfig:
         return cls(**values)
 
 
-RETIRED_FIELDS: dict[str, Any] = {"time_params": "type", "use_masks": True}
+RETIRED_FIELDS: dict[str, Any] = {
+    "time_params": "type",
+    "use_masks": True,
+    "norm_obs": True,
+    "norm_adv": True,
+}
 """Fields deleted because no registered competitor used their other values, with the value every
 saved config holds (``validate.without_retired``): ``time_params="action"`` (one Beta per joint
-action) and ``use_masks=False`` (no action mask) were never registered."""
+action), ``use_masks=False`` (no action mask) and ``norm_obs`` / ``norm_adv=False`` (raw observations,
+raw advantages) were never registered: observations are always normalised by a running mean and
+variance (saved with the policy, clipped to [-10, 10]) and advantages per minibatch."""
 
 COMPETITORS: dict[str, dict[str, Any]] = {
     "HPPO": {"actions": "hybrid"},

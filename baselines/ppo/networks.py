@@ -83,9 +83,9 @@ class ActionLayout:
 class ObsNormalizer(nn.Module):
     """Running observation mean/variance (float64 buffers); ``forward`` normalises and clips."""
 
-    def __init__(self, obs_dim: int, enabled: bool = True, clip: float = 10.0, eps: float = 1e-8) -> None:
+    def __init__(self, obs_dim: int, clip: float = 10.0, eps: float = 1e-8) -> None:
         super().__init__()
-        self.enabled, self.clip, self.eps = enabled, clip, eps
+        self.clip, self.eps = clip, eps
         self.register_buffer("mean", torch.zeros(obs_dim, dtype=torch.float64))
         self.register_buffer("var", torch.ones(obs_dim, dtype=torch.float64))
         self.register_buffer("count", torch.tensor(1e-4, dtype=torch.float64))
@@ -93,8 +93,6 @@ class ObsNormalizer(nn.Module):
     @torch.no_grad()
     def update(self, x: torch.Tensor) -> None:
         """Fold a batch (N, obs_dim) into the running moments (Chan et al.'s parallel update)."""
-        if not self.enabled:
-            return
         n = x.shape[0]
         batch_var, batch_mean = torch.var_mean(x.float(), 0, correction=0)  # one float32 pass
         batch_var, batch_mean = batch_var.double(), batch_mean.double()
@@ -107,8 +105,6 @@ class ObsNormalizer(nn.Module):
         self.count.copy_(total)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
-        if not self.enabled:
-            return x.float()
         scale = (self.var + self.eps).rsqrt().float()
         return ((x.float() - self.mean.float()) * scale).clamp_(-self.clip, self.clip)
 
