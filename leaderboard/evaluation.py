@@ -123,10 +123,11 @@ def registered_config_problem(
         if path is None:
             continue
         changes = competitor.config_changes(path, budget)
-        if changes:
+        if changes:  # the step count first: a run of another budget says so at once
+            ordered = sorted(changes.items(), key=lambda item: item[0] != "total_steps")
             listed = ", ".join(
                 f"{k}={_safe_repr(got, 40)} (registered: {_safe_repr(want, 40)})"
-                for k, (got, want) in list(changes.items())[:3]
+                for k, (got, want) in ordered[:3]
             )
             more = f" and {len(changes) - 3} more" if len(changes) > 3 else ""
             return (

@@ -51,7 +51,7 @@ def test_a_checkpoint_evaluated_at_another_budget_is_refused_naming_the_fields()
     ref = registry()["HaDMC"].reference_checkpoint(SCENARIO)
     with pytest.raises(
         ConfigError,
-        match=r"not trained with HaDMC 2\.0's config at budget 'paper': lr=0\.0003 \(registered: 4e-05\).* and 3 more",
+        match=r"not trained with HaDMC 2\.0's config at budget 'paper': total_steps=40000 \(registered: 8000000\), lr=0\.0003 \(registered: 4e-05\).* and 3 more",
     ):
         evaluate("HaDMC", [SCENARIO], budget="paper", checkpoint=ref, progress=False)
 
