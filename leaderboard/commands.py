@@ -8,6 +8,7 @@ command needs beyond argparse is imported inside it, so ``dcmarl --help`` stays 
 from __future__ import annotations
 
 import argparse
+import json
 import pathlib
 import sqlite3
 import sys
@@ -269,6 +270,26 @@ def benchmark_out_dir(args: argparse.Namespace, store: Store) -> pathlib.Path:
     return pathlib.Path(args.out_dir) if args.out_dir else store.path.parent / "results"
 
 
+def merge_scenarios(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """One submission of a competitor from its one-scenario ``evaluate`` parts (``benchmark`` evaluates
+    a scenario at a time for its progress bar): the results in order, and each part's checkpoint
+    sha256 (without which a learned name is refused at submit). Parts trained differently (another
+    ``env`` or ``train_distribution``) are a ``ConfigError``: a submission has one of each."""
+    from drone_charger_marl.errors import ConfigError
+
+    sub = {**parts[0], "results": [r for p in parts for r in p["results"]]}
+    if "checkpoints" in sub:
+        sub["checkpoints"] = {s: sha for p in parts for s, sha in p.get("checkpoints", {}).items()}
+    for field in ("env", "train_distribution"):
+        values = {json.dumps(p.get(field), sort_keys=True) for p in parts}
+        if len(values) > 1:
+            raise ConfigError(
+                f"the policies of {sub['competitor']} were trained differently ({field}: {sorted(values)}); "
+                "a submission has one env and one train_distribution: evaluate them in separate submissions."
+            )
+    return sub
+
+
 def cmd_benchmark(args: argparse.Namespace) -> int:
     """Every registered competitor on the standard test set -> local store -> leaderboard.
 
@@ -309,16 +330,12 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
         total=cells, desc="benchmark", unit="cell", disable=args.no_progress, dynamic_ncols=True
     ) as bar:
         for name, scenarios in plan:
-            sub: dict[str, Any] | None = None
+            parts = []
             for s in scenarios:
                 bar.set_postfix_str(f"{name} {s}")
-                part = evaluate(name, [s], "test", seed=args.seed, progress=False)
-                if sub is None:
-                    sub = part
-                else:
-                    sub["results"].extend(part["results"])
+                parts.append(evaluate(name, [s], "test", seed=args.seed, progress=False))
                 bar.update()
-            assert sub is not None
+            sub = merge_scenarios(parts)
             path = out_dir / f"{name}.json"
             write_submission(sub, path)
             ok, msg = submit_file(store, str(path), checkpoint_files=own_checkpoint_files(sub))

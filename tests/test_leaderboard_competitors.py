@@ -239,6 +239,37 @@ def test_benchmark_leaderboard_and_plot(tmp_path, toy_registered, capsys):
     assert main(["plot", "--db", db, "--figures", "pie"]) == 2
 
 
+def test_benchmark_submits_a_learned_competitor_over_several_scenarios(tmp_path, capsys):
+    """The README's main job evaluates a scenario at a time: the merged submission must carry every
+    scenario's checkpoint sha256, or the store refuses the registered learned name (it did, for
+    every learned competitor, before ``merge_scenarios``)."""
+    db = str(tmp_path / "lb.sqlite")
+    argv = ["benchmark", "--competitors", "HPPO", "--scenario", "SA1,SR1", "--db", db]
+    assert main([*argv, "--out-dir", str(tmp_path / "results"), "--format", "json", "--no-progress"]) == 0
+    out = capsys.readouterr().out
+    assert "accepted" in out and "100 episodes replayed + re-run" in out, out
+    sub = json.loads((tmp_path / "results" / "HPPO.json").read_text())
+    assert sorted(sub["checkpoints"]) == ["SA1", "SR1"]
+    assert [r["scenario"] for r in sub["results"]] == ["SA1", "SR1"]
+
+
+def test_merge_scenarios_refuses_parts_trained_differently():
+    from leaderboard.commands import merge_scenarios
+
+    part = {
+        "competitor": "HPPO",
+        "results": [],
+        "checkpoints": {"SA1": "0" * 64},
+        "env": {},
+        "train_distribution": "split",
+    }
+    other = {**part, "checkpoints": {"SR1": "1" * 64}, "train_distribution": "generator"}
+    with pytest.raises(ConfigError, match="trained differently \\(train_distribution"):
+        merge_scenarios([part, other])
+    same = merge_scenarios([part, {**other, "train_distribution": "split"}])
+    assert same["checkpoints"] == {"SA1": "0" * 64, "SR1": "1" * 64}
+
+
 def reg_figures() -> tuple[str, ...]:
     from leaderboard.plots import FIGURES
 
