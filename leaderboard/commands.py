@@ -8,7 +8,6 @@ command needs beyond argparse is imported inside it, so ``dcmarl --help`` stays 
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 import sqlite3
 import sys
@@ -17,7 +16,7 @@ from typing import TYPE_CHECKING, Any
 
 from drone_charger_marl import constants as C
 from drone_charger_marl.errors import DroneChargerError, SubmissionError
-from drone_charger_marl.protocol import BUDGETS
+from drone_charger_marl.protocol import BUDGETS, Competitor
 from leaderboard.arguments import add_scenario_option, int_range_list, name_list, scenario_list, seed_list
 
 if TYPE_CHECKING:
@@ -270,23 +269,20 @@ def benchmark_out_dir(args: argparse.Namespace, store: Store) -> pathlib.Path:
     return pathlib.Path(args.out_dir) if args.out_dir else store.path.parent / "results"
 
 
-def merge_scenarios(parts: list[dict[str, Any]]) -> dict[str, Any]:
-    """One submission of a competitor from its one-scenario ``evaluate`` parts (``benchmark`` evaluates
-    a scenario at a time for its progress bar): the results in order, and each part's checkpoint
-    sha256 (without which a learned name is refused at submit). Parts trained differently (another
-    ``env`` or ``train_distribution``) are a ``ConfigError``: a submission has one of each."""
-    from drone_charger_marl.errors import ConfigError
+def merge_scenarios(competitor: Competitor, parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """One submission of ``competitor`` from its one-scenario ``evaluate`` parts (``benchmark``
+    evaluates a scenario at a time for its progress bar): the results in order, and each part's
+    checkpoint sha256 (without which a learned name is refused at submit). Parts trained differently
+    are ``submission_fields``' ``ConfigError``, as one ``evaluate`` of every scenario would be."""
+    from drone_charger_marl.protocol import submission_fields
 
     sub = {**parts[0], "results": [r for p in parts for r in p["results"]]}
     if "checkpoints" in sub:
         sub["checkpoints"] = {s: sha for p in parts for s, sha in p.get("checkpoints", {}).items()}
-    for field in ("env", "train_distribution"):
-        values = {json.dumps(p.get(field), sort_keys=True) for p in parts}
-        if len(values) > 1:
-            raise ConfigError(
-                f"the policies of {sub['competitor']} were trained differently ({field}: {sorted(values)}); "
-                "a submission has one env and one train_distribution: evaluate them in separate submissions."
-            )
+    records = [
+        {"env": p.get("env", {}), "train_distribution": p.get("train_distribution", "split")} for p in parts
+    ]
+    submission_fields(competitor, records)
     return sub
 
 
@@ -335,7 +331,7 @@ def cmd_benchmark(args: argparse.Namespace) -> int:
                 bar.set_postfix_str(f"{name} {s}")
                 parts.append(evaluate(name, [s], "test", seed=args.seed, progress=False))
                 bar.update()
-            sub = merge_scenarios(parts)
+            sub = merge_scenarios(get_competitor(name), parts)
             path = out_dir / f"{name}.json"
             write_submission(sub, path)
             ok, msg = submit_file(store, str(path), checkpoint_files=own_checkpoint_files(sub))

@@ -264,9 +264,11 @@ def test_merge_scenarios_refuses_parts_trained_differently():
         "train_distribution": "split",
     }
     other = {**part, "checkpoints": {"SR1": "1" * 64}, "train_distribution": "generator"}
-    with pytest.raises(ConfigError, match="trained differently \\(train_distribution"):
-        merge_scenarios([part, other])
-    same = merge_scenarios([part, {**other, "train_distribution": "split"}])
+    hppo = get_competitor("HPPO")
+    differently = r"were trained differently \(\[\{'env': \{\}, 'train_distribution': 'split'\}, \{'env': \{\}, 'train_distribution': 'generator'\}\]\)"
+    with pytest.raises(ConfigError, match=differently):
+        merge_scenarios(hppo, [part, other])
+    same = merge_scenarios(hppo, [part, {**other, "train_distribution": "split"}])
     assert same["checkpoints"] == {"SA1": "0" * 64, "SR1": "1" * 64}
 
 
